@@ -1,0 +1,41 @@
+//! Robots embedded in the binaries: a URDF written by this project and a default configuration
+//! for each. `builtin:NAME` names them, in `robot.urdf` and on the command line.
+
+/// An embedded robot.
+#[derive(Debug, PartialEq, Eq)]
+pub struct BuiltinRobot {
+    /// Name after `builtin:`.
+    pub name: &'static str,
+    /// One-line description.
+    pub description: &'static str,
+    /// The URDF text.
+    pub urdf: &'static str,
+    /// The default configuration (TOML), whose `robot.urdf` is `builtin:NAME`.
+    pub config: &'static str,
+}
+
+/// The embedded robots; the first is the default robot.
+pub static ROBOTS: &[BuiltinRobot] = &[
+    BuiltinRobot {
+        name: "reem-like",
+        description: "humanoid upper body, 18 DoF: 2 torso, 2 head, two 7-DoF arms (1.7 m service-robot class)",
+        urdf: include_str!("../robots/reem-like.urdf"),
+        config: include_str!("../robots/reem-like.toml"),
+    },
+    BuiltinRobot {
+        name: "arm7",
+        description: "a 7-DoF arm on a fixed base, capsules from its URDF cylinders",
+        urdf: include_str!("../robots/arm7.urdf"),
+        config: include_str!("../robots/arm7.toml"),
+    },
+];
+
+/// The default robot (`builtin:reem-like`).
+pub fn default_robot() -> &'static BuiltinRobot {
+    &ROBOTS[0]
+}
+
+/// The embedded robot called `name`.
+pub fn find(name: &str) -> Option<&'static BuiltinRobot> {
+    ROBOTS.iter().find(|r| r.name == name)
+}

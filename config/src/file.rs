@@ -1,0 +1,143 @@
+//! The file form of the configuration: what a TOML file says, before any name is resolved.
+//!
+//! Keys are kebab-case; unknown keys are errors; everything optional has a documented default.
+//!
+//! ```toml
+//! rate-hz = 1000.0                      # control rate [Hz]
+//!
+//! [robot]
+//! urdf = "builtin:reem-like"            # or a path, relative to this file
+//! root = "base_link"                    # link fixed to the world frame (default: URDF root)
+//! joints = ["torso_1_joint", "..."]     # controlled joints, in q order (default: all movable)
+//! mimic = "coupled"                     # or "independent"
+//! floating-base = false                 # 6 base velocity columns before the joints
+//! capsules-from-urdf-cylinders = false  # read URDF <cylinder> collisions as capsules
+//!
+//! [robot.locked]                        # movable joints held still [rad | m]
+//! head_1_joint = 0.0
+//!
+//! [robot.limits.arm_left_4_joint]       # tighten URDF limits [rad | m, rad/s | m/s]
+//! lower = -2.0
+//! velocity = 1.0
+//!
+//! [[robot.capsules]]                    # segment a–b in the link frame [m], radius [m]
+//! link = "arm_left_3_link"
+//! a = [0.0, 0.0, 0.0]
+//! b = [0.0, 0.0, -0.2]
+//! radius = 0.05
+//! ```
+
+use std::collections::BTreeMap;
+
+use serde::Deserialize;
+
+/// Default control rate: 1 kHz.
+pub const DEFAULT_RATE_HZ: f64 = 1000.0;
+
+/// A whole configuration file.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(default, deny_unknown_fields, rename_all = "kebab-case")]
+#[non_exhaustive]
+pub struct ConfigFile {
+    /// Control rate of the cycle [Hz]. Default 1000; 100 (the 2014 system) works too.
+    pub rate_hz: f64,
+    /// The robot model.
+    pub robot: RobotSection,
+}
+
+impl Default for ConfigFile {
+    fn default() -> Self {
+        Self { rate_hz: DEFAULT_RATE_HZ, robot: RobotSection::default() }
+    }
+}
+
+/// `[robot]`: where the model comes from and which of it hik moves.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(default, deny_unknown_fields, rename_all = "kebab-case")]
+#[non_exhaustive]
+pub struct RobotSection {
+    /// `builtin:NAME` (an embedded robot) or a URDF path, relative to the config file.
+    /// Default: `builtin:reem-like`.
+    pub urdf: String,
+    /// The link fixed to the world frame; only its subtree is modelled. Default: the URDF root.
+    pub root: Option<String>,
+    /// Controlled joints in the order of q. Default: every movable joint below the root in
+    /// depth-first order (children in file order), mimic joints excluded in `coupled` mode.
+    pub joints: Option<Vec<String>>,
+    /// How `<mimic>` joints are treated.
+    pub mimic: MimicMode,
+    /// Model a floating base: 6 extra velocity columns (base twist in the base frame) before
+    /// the joints.
+    pub floating_base: bool,
+    /// Read every `<collision><geometry><cylinder>` of the URDF as a capsule (the 2014
+    /// convention): the segment is the cylinder's axis, from −length/2 to +length/2 along the
+    /// collision origin's z axis, with the cylinder's radius.
+    pub capsules_from_urdf_cylinders: bool,
+    /// Movable joints that are not controlled, held at these positions [rad or m].
+    /// Movable joints neither controlled nor listed here are held at 0 clamped into their limits.
+    pub locked: BTreeMap<String, f64>,
+    /// Per-joint limit overrides; they may only tighten the URDF's limits.
+    pub limits: BTreeMap<String, LimitOverride>,
+    /// Collision capsules, each fixed in a link frame.
+    pub capsules: Vec<CapsuleEntry>,
+}
+
+impl Default for RobotSection {
+    fn default() -> Self {
+        Self {
+            urdf: "builtin:reem-like".to_owned(),
+            root: None,
+            joints: None,
+            mimic: MimicMode::Coupled,
+            floating_base: false,
+            capsules_from_urdf_cylinders: false,
+            locked: BTreeMap::new(),
+            limits: BTreeMap::new(),
+            capsules: Vec::new(),
+        }
+    }
+}
+
+/// Treatment of URDF `<mimic>` joints.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum MimicMode {
+    /// A mimic joint follows its master: q_mimic = multiplier · q_master + offset, and its
+    /// motion is added to the master's Jacobian column. It has no column of its own.
+    #[default]
+    Coupled,
+    /// Mimic joints are independent variables with their own column (Pinocchio's default
+    /// reading of a URDF; used to compare against reference data).
+    Independent,
+}
+
+/// `[robot.limits.JOINT]`: tighter limits for one joint.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Deserialize)]
+#[serde(default, deny_unknown_fields, rename_all = "kebab-case")]
+#[non_exhaustive]
+pub struct LimitOverride {
+    /// Lower position limit [rad or m].
+    pub lower: Option<f64>,
+    /// Upper position limit [rad or m].
+    pub upper: Option<f64>,
+    /// Velocity limit [rad/s or m/s], > 0.
+    pub velocity: Option<f64>,
+}
+
+/// `[[robot.capsules]]`: one capsule, a segment plus a radius, fixed in a link frame.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+#[non_exhaustive]
+pub struct CapsuleEntry {
+    /// The link the capsule is fixed to.
+    pub link: String,
+    /// First endpoint of the segment, in the link frame [m].
+    pub a: [f64; 3],
+    /// Second endpoint of the segment, in the link frame [m] (a = b gives a sphere).
+    pub b: [f64; 3],
+    /// Radius [m], > 0.
+    pub radius: f64,
+    /// Optional name for status and plots (default: `LINK#i`).
+    #[serde(default)]
+    pub name: Option<String>,
+}

@@ -1,0 +1,415 @@
+//! From the file form to the resolved form, against the facts of the robot model.
+
+use std::collections::BTreeSet;
+
+use crate::error::{ConfigError, ConfigErrorKind as K, ConfigErrors};
+use crate::facts::{JointKind, RobotFacts};
+use crate::file::{ConfigFile, MimicMode};
+use crate::resolved::*;
+
+/// Lowest accepted control rate [Hz].
+pub const MIN_RATE_HZ: f64 = 1.0;
+/// Highest accepted control rate [Hz].
+pub const MAX_RATE_HZ: f64 = 10_000.0;
+/// Largest accepted capsule radius [m].
+pub const MAX_CAPSULE_RADIUS: f64 = 5.0;
+/// Largest accepted |coordinate| of a capsule endpoint in its link frame [m].
+pub const MAX_CAPSULE_COORD: f64 = 10.0;
+
+struct Sink<'a> {
+    file: &'a str,
+    errors: Vec<ConfigError>,
+}
+
+impl Sink<'_> {
+    fn push(&mut self, key: impl Into<String>, kind: K) {
+        self.errors.push(ConfigError::new(self.file, key, kind));
+    }
+}
+
+/// Validate `file` against the robot model described by `facts` and resolve every name.
+///
+/// `file_name` is how errors name the file. Every error is reported, not only the first.
+///
+/// # Errors
+/// [`ConfigErrors`] with one entry per refused value (file, key path, reason).
+pub fn resolve(
+    file: &ConfigFile,
+    file_name: &str,
+    facts: &RobotFacts,
+) -> Result<ResolvedConfig, ConfigErrors> {
+    let mut s = Sink { file: file_name, errors: Vec::new() };
+    let rate = file.rate_hz;
+    if !(rate.is_finite() && (MIN_RATE_HZ..=MAX_RATE_HZ).contains(&rate)) {
+        s.push(
+            "rate-hz",
+            K::OutOfRange {
+                value: rate,
+                expected: format!("a rate in [{MIN_RATE_HZ}, {MAX_RATE_HZ}] Hz"),
+            },
+        );
+    }
+    let r = &file.robot;
+    let root = facts.root().to_owned();
+    let find_joint = |s: &mut Sink<'_>, key: String, name: &str| -> Option<usize> {
+        match facts.joint_index(name) {
+            Some(i) => Some(i),
+            None if facts.excluded_joints.iter().any(|j| j == name) => {
+                s.push(key, K::JointNotBelowRoot { name: name.to_owned(), root: root.clone() });
+                None
+            }
+            None => {
+                s.push(key, K::UnknownJoint { name: name.to_owned() });
+                None
+            }
+        }
+    };
+
+    // Controlled joints.
+    let is_follower = |j: usize| r.mimic == MimicMode::Coupled && facts.joints[j].mimic.is_some();
+    let mut controlled: Vec<usize> = Vec::new();
+    match &r.joints {
+        Some(list) => {
+            for (i, name) in list.iter().enumerate() {
+                let key = format!("robot.joints[{i}]");
+                let Some(j) = find_joint(&mut s, key.clone(), name) else {
+                    continue;
+                };
+                let jf = &facts.joints[j];
+                if !jf.kind.is_movable() {
+                    s.push(key, K::FixedJoint { name: name.clone() });
+                } else if is_follower(j) {
+                    let master = jf.mimic.as_ref().map(|m| m.master.clone()).unwrap_or_default();
+                    s.push(key, K::MimicJoint { name: name.clone(), master });
+                } else if controlled.contains(&j) {
+                    s.push(key, K::DuplicateJoint { name: name.clone() });
+                } else {
+                    controlled.push(j);
+                }
+            }
+        }
+        None => {
+            controlled = (0..facts.joints.len())
+                .filter(|&j| facts.joints[j].kind.is_movable() && !is_follower(j))
+                .collect();
+        }
+    }
+
+    // Limits: URDF, then overrides.
+    let mut limits: Vec<JointLimits> = controlled
+        .iter()
+        .map(|&j| {
+            let l = facts.joints[j].limits;
+            let (lower, upper) = if facts.joints[j].kind == JointKind::Continuous {
+                (f64::NEG_INFINITY, f64::INFINITY)
+            } else {
+                (l.lower, l.upper)
+            };
+            JointLimits { lower, upper, velocity: l.velocity }
+        })
+        .collect();
+    for (name, o) in &r.limits {
+        let key = format!("robot.limits.{name}");
+        let Some(j) = find_joint(&mut s, key.clone(), name) else {
+            continue;
+        };
+        let Some(c) = controlled.iter().position(|&c| c == j) else {
+            s.push(
+                key,
+                K::Urdf(format!(
+                    "joint \"{name}\" is not controlled, so its limits cannot be overridden"
+                )),
+            );
+            continue;
+        };
+        let urdf = facts.joints[j].limits;
+        let continuous = facts.joints[j].kind == JointKind::Continuous;
+        let lim = &mut limits[c];
+        if let Some(v) = o.lower {
+            if !v.is_finite() {
+                s.push(
+                    format!("{key}.lower"),
+                    K::OutOfRange { value: v, expected: "a finite position".into() },
+                );
+            } else if !continuous && v < urdf.lower {
+                s.push(
+                    format!("{key}.lower"),
+                    K::WidensLimit { what: "lower", value: v, urdf: urdf.lower },
+                );
+            } else {
+                lim.lower = v;
+            }
+        }
+        if let Some(v) = o.upper {
+            if !v.is_finite() {
+                s.push(
+                    format!("{key}.upper"),
+                    K::OutOfRange { value: v, expected: "a finite position".into() },
+                );
+            } else if !continuous && v > urdf.upper {
+                s.push(
+                    format!("{key}.upper"),
+                    K::WidensLimit { what: "upper", value: v, urdf: urdf.upper },
+                );
+            } else {
+                lim.upper = v;
+            }
+        }
+        if let Some(v) = o.velocity {
+            if !(v.is_finite() && v > 0.0) {
+                s.push(
+                    format!("{key}.velocity"),
+                    K::OutOfRange { value: v, expected: "a velocity > 0".into() },
+                );
+            } else if urdf.velocity > 0.0 && v > urdf.velocity {
+                s.push(
+                    format!("{key}.velocity"),
+                    K::WidensLimit { what: "velocity", value: v, urdf: urdf.velocity },
+                );
+            } else {
+                lim.velocity = v;
+            }
+        }
+    }
+    let mut joints = Vec::with_capacity(controlled.len());
+    for (c, &j) in controlled.iter().enumerate() {
+        let jf = &facts.joints[j];
+        let lim = limits[c];
+        let key = if r.limits.contains_key(&jf.name) {
+            format!("robot.limits.{}", jf.name)
+        } else {
+            "robot.urdf".to_owned()
+        };
+        if !(lim.lower < lim.upper) {
+            s.push(key.clone(), K::EmptyRange { lower: lim.lower, upper: lim.upper });
+        }
+        if !(lim.velocity.is_finite() && lim.velocity > 0.0) {
+            s.push(key, K::MissingVelocityLimit { name: jf.name.clone(), velocity: lim.velocity });
+        }
+        joints.push(ControlledJoint {
+            name: jf.name.clone(),
+            joint: j,
+            kind: jf.kind,
+            limits: lim,
+        });
+    }
+    if joints.is_empty() {
+        s.push("robot.joints", K::NoJoints);
+    }
+    let max = hik_shm_types::MAX_DOF;
+    if joints.len() > max {
+        s.push("robot.joints", K::TooManyJoints { count: joints.len(), max });
+    }
+
+    // Locked joints, explicit.
+    let mut locked: Vec<LockedJoint> = Vec::new();
+    for (name, &value) in &r.locked {
+        let key = format!("robot.locked.{name}");
+        let Some(j) = find_joint(&mut s, key.clone(), name) else {
+            continue;
+        };
+        let jf = &facts.joints[j];
+        if !jf.kind.is_movable() {
+            s.push(key, K::FixedJoint { name: name.clone() });
+        } else if controlled.contains(&j) {
+            s.push(key, K::LockedControlled { name: name.clone() });
+        } else if is_follower(j) {
+            let master = jf.mimic.as_ref().map(|m| m.master.clone()).unwrap_or_default();
+            s.push(key, K::MimicJoint { name: name.clone(), master });
+        } else if !value.is_finite()
+            || (jf.kind != JointKind::Continuous
+                && !(jf.limits.lower..=jf.limits.upper).contains(&value))
+        {
+            s.push(
+                key,
+                K::OutOfRange {
+                    value,
+                    expected: format!("a position in [{}, {}]", jf.limits.lower, jf.limits.upper),
+                },
+            );
+        } else {
+            locked.push(LockedJoint { joint: j, position: value, explicit: true });
+        }
+    }
+    // Locked joints, by default: every other movable, non-follower joint at 0 clamped.
+    for (j, jf) in facts.joints.iter().enumerate() {
+        if jf.kind.is_movable()
+            && !controlled.contains(&j)
+            && !is_follower(j)
+            && !r.locked.contains_key(&jf.name)
+        {
+            let position =
+                if jf.kind == JointKind::Continuous || !(jf.limits.lower <= jf.limits.upper) {
+                    0.0
+                } else {
+                    0.0_f64.clamp(jf.limits.lower, jf.limits.upper)
+                };
+            locked.push(LockedJoint { joint: j, position, explicit: false });
+        }
+    }
+    locked.sort_by_key(|l| l.joint);
+
+    // Mimic followers (coupled mode), masters resolved through chains.
+    let mut followers = Vec::new();
+    if r.mimic == MimicMode::Coupled {
+        for (j, jf) in facts.joints.iter().enumerate() {
+            if !(jf.kind.is_movable() && jf.mimic.is_some()) {
+                continue;
+            }
+            let (mut mult, mut off) = (1.0, 0.0);
+            let mut cur = j;
+            let mut source = None;
+            for _ in 0..facts.joints.len() {
+                let Some(m) = facts.joints[cur].mimic.as_ref() else { break };
+                // q_cur = m.mult * q_master + m.off, and q_j = mult * q_cur + off.
+                off += mult * m.offset;
+                mult *= m.multiplier;
+                let Some(master) = facts.joint_index(&m.master) else {
+                    s.push(
+                        "robot.urdf",
+                        K::Urdf(format!(
+                            "joint \"{}\" mimics \"{}\", which is not below the root link \"{root}\"",
+                            facts.joints[cur].name, m.master
+                        )),
+                    );
+                    break;
+                };
+                if let Some(c) = controlled.iter().position(|&c| c == master) {
+                    source = Some(MimicSource::Controlled(c));
+                    break;
+                }
+                if let Some(l) = locked.iter().find(|l| l.joint == master) {
+                    source = Some(MimicSource::Locked(l.position));
+                    break;
+                }
+                cur = master;
+            }
+            match source {
+                Some(master) => followers.push(MimicFollower {
+                    joint: j,
+                    master,
+                    multiplier: mult,
+                    offset: off,
+                }),
+                None if s.errors.is_empty() => s.push(
+                    "robot.urdf",
+                    K::Urdf(format!(
+                        "joint \"{}\": its mimic chain does not end at a moving or locked joint",
+                        jf.name
+                    )),
+                ),
+                None => {}
+            }
+        }
+    }
+
+    // Capsules.
+    let mut capsules = Vec::new();
+    let mut names = BTreeSet::new();
+    for (i, c) in r.capsules.iter().enumerate() {
+        let key = format!("robot.capsules[{i}]");
+        let link = match facts.link_index(&c.link) {
+            Some(l) => Some(l),
+            None if facts.excluded_links.contains(&c.link) => {
+                s.push(
+                    format!("{key}.link"),
+                    K::LinkNotBelowRoot { name: c.link.clone(), root: root.clone() },
+                );
+                None
+            }
+            None => {
+                s.push(format!("{key}.link"), K::UnknownLink { name: c.link.clone() });
+                None
+            }
+        };
+        let mut ok = link.is_some();
+        for (field, p) in [("a", &c.a), ("b", &c.b)] {
+            if let Some(&v) = p.iter().find(|v| !(v.is_finite() && v.abs() <= MAX_CAPSULE_COORD)) {
+                s.push(
+                    format!("{key}.{field}"),
+                    K::OutOfRange {
+                        value: v,
+                        expected: format!("a finite coordinate within ±{MAX_CAPSULE_COORD} m"),
+                    },
+                );
+                ok = false;
+            }
+        }
+        if !(c.radius.is_finite() && c.radius > 0.0 && c.radius <= MAX_CAPSULE_RADIUS) {
+            s.push(
+                format!("{key}.radius"),
+                K::OutOfRange {
+                    value: c.radius,
+                    expected: format!("a radius in (0, {MAX_CAPSULE_RADIUS}] m"),
+                },
+            );
+            ok = false;
+        }
+        let Some(link) = link else { continue };
+        let name = c.name.clone().unwrap_or_else(|| {
+            let k = capsules.iter().filter(|x: &&ResolvedCapsule| x.link == link).count();
+            format!("{}#{k}", c.link)
+        });
+        if !names.insert(name.clone()) {
+            s.push(
+                format!("{key}.name"),
+                K::Urdf(format!("capsule name \"{name}\" is used twice")),
+            );
+            ok = false;
+        }
+        if ok {
+            capsules.push(ResolvedCapsule {
+                name,
+                link,
+                a: c.a,
+                b: c.b,
+                radius: c.radius,
+                source: CapsuleSource::Config(i),
+            });
+        }
+    }
+    if r.capsules_from_urdf_cylinders {
+        for (l, lf) in facts.links.iter().enumerate() {
+            for (k, cyl) in lf.cylinders.iter().enumerate() {
+                let name = format!("{}#cylinder{k}", lf.name);
+                if !(cyl.radius.is_finite() && cyl.radius > 0.0) {
+                    s.push(
+                        "robot.capsules-from-urdf-cylinders",
+                        K::Urdf(format!(
+                            "link \"{}\": cylinder {k} has radius {}",
+                            lf.name, cyl.radius
+                        )),
+                    );
+                    continue;
+                }
+                if names.insert(name.clone()) {
+                    capsules.push(ResolvedCapsule {
+                        name,
+                        link: l,
+                        a: cyl.a,
+                        b: cyl.b,
+                        radius: cyl.radius,
+                        source: CapsuleSource::UrdfCylinder(k),
+                    });
+                }
+            }
+        }
+    }
+
+    if !s.errors.is_empty() {
+        return Err(ConfigErrors(s.errors));
+    }
+    Ok(ResolvedConfig {
+        rate_hz: rate,
+        period_s: 1.0 / rate,
+        robot: ResolvedRobot {
+            root,
+            floating_base: r.floating_base,
+            mimic: r.mimic,
+            joints,
+            followers,
+            locked,
+            capsules,
+        },
+    })
+}

@@ -1,0 +1,22 @@
+//! # hik-daemon
+//!
+//! The numeric core of hik and the `hikd` binary.
+//!
+//! The library is the numeric core, with no IPC in it; one module per concern:
+//!
+//! | module | what |
+//! |---|---|
+//! | [`model`] | URDF reading, the flat kinematic tree, forward kinematics, point Jacobians |
+//! | [`setup`] | start-up: configuration + URDF → resolved configuration and model |
+//!
+//! Later modules plug into the same types: `collision` (capsule distances, damper rows),
+//! `solver` (the HCOD hierarchical solver), `tasks` and `control` (the cycle). The runtime
+//! shell (shared-memory channels, real-time thread, timing) lives in the binary.
+//!
+//! Conventions: SI units and radians; frames are named in the docs of every type (world-from-
+//! link poses, world-axis Jacobians). Set-up allocates; per-cycle calls never do.
+#![deny(unsafe_code)]
+
+pub mod model;
+pub mod offline;
+pub mod setup;

@@ -1,0 +1,83 @@
+//! `hikd`: the hik daemon and its off-line tools.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+use hik_config::ConfigSource;
+
+/// hik: real-time hierarchical inverse kinematics with collision avoidance.
+#[derive(Debug, Parser)]
+#[command(name = "hikd", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Validate a configuration and print its resolved summary (joints, limits, links,
+    /// capsules), or every error with file, key path and reason. Exit code 0 or 1.
+    CheckConfig {
+        /// A TOML file, or `builtin:NAME` for an embedded robot (default: builtin:reem-like).
+        #[arg(default_value = "builtin:reem-like")]
+        config: String,
+    },
+    /// Forward kinematics and point Jacobians for every sample of an `oracle.kinematics.v1`
+    /// file; prints `hik.kinematics.result.v1` JSON. With `builtin:NAME` instead of a file,
+    /// prints the poses of the embedded robot at q = 0.
+    Kinematics {
+        /// The input file, or `builtin:NAME`.
+        file: String,
+        /// Directory the file's `robot.urdf` is relative to.
+        #[arg(long, default_value = ".")]
+        robots_dir: PathBuf,
+    },
+    /// List the embedded robots.
+    Robots,
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::CheckConfig { config } => {
+            match hik_daemon::setup::load(&ConfigSource::parse(&config)) {
+                Ok(loaded) => {
+                    print!("{}", loaded.summary());
+                    ExitCode::SUCCESS
+                }
+                Err(errors) => {
+                    eprintln!("{errors}");
+                    eprintln!("{} error(s); configuration refused", errors.0.len());
+                    ExitCode::FAILURE
+                }
+            }
+        }
+        Command::Kinematics { file, robots_dir } => {
+            let result = match ConfigSource::parse(&file) {
+                ConfigSource::Builtin(_) => hik_daemon::setup::load(&ConfigSource::parse(&file))
+                    .map(|l| hik_daemon::offline::kinematics::zero_pose_report(&l))
+                    .map_err(|e| e.to_string()),
+                ConfigSource::File(p) => {
+                    hik_daemon::offline::kinematics::run(&p, &robots_dir).map_err(|e| e.to_string())
+                }
+            };
+            match result {
+                Ok(v) => {
+                    println!("{v}");
+                    ExitCode::SUCCESS
+                }
+                Err(e) => {
+                    eprintln!("hikd kinematics: {e}");
+                    ExitCode::FAILURE
+                }
+            }
+        }
+        Command::Robots => {
+            for r in hik_config::builtin::ROBOTS {
+                println!("builtin:{:<12} {}", r.name, r.description);
+            }
+            ExitCode::SUCCESS
+        }
+    }
+}

@@ -1,0 +1,31 @@
+//! Off-line commands of `hikd` as library functions (JSON in, JSON out), so that the binary
+//! stays thin and tests can drive the same code. Cold paths: they allocate freely.
+
+pub mod kinematics;
+
+/// Why an off-line command failed.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum OfflineError {
+    /// The input file could not be read.
+    #[error("{file}: cannot read: {reason}")]
+    Io {
+        /// File name.
+        file: String,
+        /// OS error.
+        reason: String,
+    },
+    /// The input is not JSON, or not of the expected schema.
+    #[error("{file}: {key}: {reason}")]
+    Input {
+        /// File name.
+        file: String,
+        /// JSON path of the bad value.
+        key: String,
+        /// What is wrong.
+        reason: String,
+    },
+    /// The robot model could not be read.
+    #[error(transparent)]
+    Urdf(#[from] crate::model::UrdfError),
+}

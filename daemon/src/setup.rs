@@ -1,0 +1,152 @@
+//! Start-up: read a configuration, its URDF, resolve the one against the other and build the
+//! model. Cold path: allocates, returns rich errors.
+
+use hik_config::{
+    ConfigError, ConfigErrorKind, ConfigErrors, ConfigFile, ConfigSource, ResolvedConfig, UrdfRef,
+};
+
+use crate::model::{Kinematics, ModelSpec, RobotDescription};
+
+/// A configuration with everything it refers to, ready for the daemon.
+#[derive(Debug, Clone)]
+pub struct LoadedRobot {
+    /// How the configuration was named.
+    pub source_name: String,
+    /// The file form as read.
+    pub file: ConfigFile,
+    /// The URDF subtree below the configured root.
+    pub description: RobotDescription,
+    /// The resolved configuration.
+    pub config: ResolvedConfig,
+    /// The kinematic model.
+    pub kinematics: Kinematics,
+}
+
+/// Load and resolve a configuration (`builtin:NAME` or a TOML file) and its URDF.
+///
+/// # Errors
+/// Every configuration error found, each with file, key path and reason; URDF errors are
+/// reported at key `robot.urdf` (or `robot.root`) with the URDF's file name in the reason.
+pub fn load(source: &ConfigSource) -> Result<LoadedRobot, ConfigErrors> {
+    let name = source.display_name();
+    let file = hik_config::load(source)?;
+    let urdf = hik_config::urdf_ref(&file, source)?;
+    let full = match &urdf {
+        UrdfRef::Builtin(b) => RobotDescription::from_str(b.urdf, &format!("builtin:{}", b.name)),
+        UrdfRef::File(p) => RobotDescription::from_file(p),
+    }
+    .map_err(|e| ConfigError::new(&name, "robot.urdf", ConfigErrorKind::Urdf(e.to_string())))?;
+    let description = match &file.robot.root {
+        Some(root) => full.subtree(root).map_err(|_| {
+            ConfigError::new(
+                &name,
+                "robot.root",
+                ConfigErrorKind::UnknownLink { name: root.clone() },
+            )
+        })?,
+        None => full,
+    };
+    let config = hik_config::resolve(&file, &name, &description.facts())?;
+    let kinematics = Kinematics::new(&description, &ModelSpec::from_resolved(&config.robot));
+    Ok(LoadedRobot { source_name: name, file, description, config, kinematics })
+}
+
+impl LoadedRobot {
+    /// A human-readable summary of the resolved configuration: joints with limits, links,
+    /// capsules (what `hikd check-config` prints).
+    pub fn summary(&self) -> String {
+        use std::fmt::Write as _;
+        let c = &self.config;
+        let r = &c.robot;
+        let d = &self.description;
+        let mut s = String::new();
+        let _ = writeln!(s, "configuration {}: OK", self.source_name);
+        let _ = writeln!(s, "robot \"{}\" from {}", d.name, d.source);
+        let _ = writeln!(s, "rate: {} Hz (period {:.6} s)", c.rate_hz, c.period_s);
+        let _ = writeln!(
+            s,
+            "root link: {} ({}), mimic joints: {:?}",
+            r.root,
+            if r.floating_base { "floating base, 6 base columns" } else { "fixed base" },
+            r.mimic
+        );
+        let _ = writeln!(
+            s,
+            "controlled joints: {} (velocity columns: {})",
+            r.joints.len(),
+            self.kinematics.nv()
+        );
+        let _ = writeln!(
+            s,
+            "  {:>3}  {:<24} {:<10} {:>9} {:>9} {:>9}",
+            "q", "joint", "type", "lower", "upper", "vel. max"
+        );
+        for (i, j) in r.joints.iter().enumerate() {
+            let _ = writeln!(
+                s,
+                "  {:>3}  {:<24} {:<10} {:>9.4} {:>9.4} {:>9.4}",
+                i,
+                j.name,
+                j.kind.as_str(),
+                j.limits.lower,
+                j.limits.upper,
+                j.limits.velocity
+            );
+        }
+        if !r.followers.is_empty() {
+            let _ = writeln!(s, "mimic joints: {}", r.followers.len());
+            for f in &r.followers {
+                let master = match f.master {
+                    hik_config::resolved::MimicSource::Controlled(q) => r.joints[q].name.clone(),
+                    hik_config::resolved::MimicSource::Locked(v) => format!("locked at {v}"),
+                };
+                let _ = writeln!(
+                    s,
+                    "  {:<24} = {} · {} + {}",
+                    d.joints[f.joint].name, f.multiplier, master, f.offset
+                );
+            }
+        }
+        if !r.locked.is_empty() {
+            let _ = writeln!(s, "locked joints: {}", r.locked.len());
+            for l in &r.locked {
+                let _ = writeln!(
+                    s,
+                    "  {:<24} at {} ({})",
+                    d.joints[l.joint].name,
+                    l.position,
+                    if l.explicit { "configured" } else { "default" }
+                );
+            }
+        }
+        let _ = writeln!(s, "links: {}", d.links.len());
+        for l in &d.links {
+            let parent =
+                l.parent_joint.map_or("(root)".to_owned(), |j| format!("via {}", d.joints[j].name));
+            let caps = r.capsules.iter().filter(|c| d.links[c.link].name == l.name).count();
+            let _ = writeln!(s, "  {:<28} {:<32} capsules: {}", l.name, parent, caps);
+        }
+        if !d.excluded_links.is_empty() {
+            let _ = writeln!(
+                s,
+                "links outside the root's subtree (ignored): {}",
+                d.excluded_links.join(", ")
+            );
+        }
+        let _ = writeln!(s, "capsules: {}", r.capsules.len());
+        for cap in &r.capsules {
+            let src = match cap.source {
+                hik_config::resolved::CapsuleSource::Config(i) => format!("robot.capsules[{i}]"),
+                hik_config::resolved::CapsuleSource::UrdfCylinder(k) => {
+                    format!("URDF cylinder {k}")
+                }
+            };
+            let _ = writeln!(
+                s,
+                "  {:<20} link {:<20} a {:?} b {:?} r {} m  ({src})",
+                cap.name, d.links[cap.link].name, cap.a, cap.b, cap.radius
+            );
+        }
+        s
+    }
+}

@@ -1,0 +1,1 @@
+//! Shared helpers of hik's end-to-end and conformance tests.
