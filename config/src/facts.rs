@@ -7,11 +7,11 @@
 /// Kind of a URDF joint as hik models it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum JointKind {
-    /// Rotation about an axis, with position limits [rad].
+    /// Rotation about an axis, with position limits \[rad\].
     Revolute,
-    /// Rotation about an axis without position limits [rad].
+    /// Rotation about an axis without position limits \[rad\].
     Continuous,
-    /// Translation along an axis [m].
+    /// Translation along an axis \[m\].
     Prismatic,
     /// No motion.
     Fixed,
@@ -78,11 +78,11 @@ pub struct JointFacts {
 /// A capsule read from a URDF `<cylinder>` collision element, already in the link frame.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CylinderCapsule {
-    /// First endpoint, link frame [m].
+    /// First endpoint, link frame \[m\].
     pub a: [f64; 3],
-    /// Second endpoint, link frame [m].
+    /// Second endpoint, link frame \[m\].
     pub b: [f64; 3],
-    /// Radius [m].
+    /// Radius \[m\].
     pub radius: f64,
 }
 

@@ -39,7 +39,7 @@ pub const DEFAULT_RATE_HZ: f64 = 1000.0;
 #[serde(default, deny_unknown_fields, rename_all = "kebab-case")]
 #[non_exhaustive]
 pub struct ConfigFile {
-    /// Control rate of the cycle [Hz]. Default 1000; 100 (the 2014 system) works too.
+    /// Control rate of the cycle \[Hz\]. Default 1000; 100 (the 2014 system) works too.
     pub rate_hz: f64,
     /// The robot model.
     pub robot: RobotSection,
@@ -62,7 +62,8 @@ pub struct RobotSection {
     /// The link fixed to the world frame; only its subtree is modelled. Default: the URDF root.
     pub root: Option<String>,
     /// Controlled joints in the order of q. Default: every movable joint below the root in
-    /// depth-first order (children in file order), mimic joints excluded in `coupled` mode.
+    /// depth-first order (children in file order), except the joints listed in `locked` and,
+    /// in `coupled` mode, the mimic joints.
     pub joints: Option<Vec<String>>,
     /// How `<mimic>` joints are treated.
     pub mimic: MimicMode,
@@ -131,11 +132,11 @@ pub struct LimitOverride {
 pub struct CapsuleEntry {
     /// The link the capsule is fixed to.
     pub link: String,
-    /// First endpoint of the segment, in the link frame [m].
+    /// First endpoint of the segment, in the link frame \[m\].
     pub a: [f64; 3],
-    /// Second endpoint of the segment, in the link frame [m] (a = b gives a sphere).
+    /// Second endpoint of the segment, in the link frame \[m\] (a = b gives a sphere).
     pub b: [f64; 3],
-    /// Radius [m], > 0.
+    /// Radius \[m\], > 0.
     pub radius: f64,
     /// Optional name for status and plots (default: `LINK#i`).
     #[serde(default)]

@@ -3,7 +3,7 @@
 //! The configuration of the hik daemon, in two layers:
 //!
 //! 1. the **file form** ([`ConfigFile`]): TOML read through serde, unknown keys refused,
-//!    defaults for everything optional (see [`file`] for the full schema);
+//!    defaults for everything optional (see [`mod@file`] for the full schema);
 //! 2. the **resolved form** ([`ResolvedConfig`]): every name turned into an index of the robot
 //!    model, every range and unit checked, defaults applied. The daemon only ever runs on it.
 //!
@@ -161,3 +161,6 @@ pub fn urdf_ref(file: &ConfigFile, source: &ConfigSource) -> Result<UrdfRef, Con
         }
     }
 }
+
+#[cfg(test)]
+mod tests;

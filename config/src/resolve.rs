@@ -7,13 +7,13 @@ use crate::facts::{JointKind, RobotFacts};
 use crate::file::{ConfigFile, MimicMode};
 use crate::resolved::*;
 
-/// Lowest accepted control rate [Hz].
+/// Lowest accepted control rate \[Hz\].
 pub const MIN_RATE_HZ: f64 = 1.0;
-/// Highest accepted control rate [Hz].
+/// Highest accepted control rate \[Hz\].
 pub const MAX_RATE_HZ: f64 = 10_000.0;
-/// Largest accepted capsule radius [m].
+/// Largest accepted capsule radius \[m\].
 pub const MAX_CAPSULE_RADIUS: f64 = 5.0;
-/// Largest accepted |coordinate| of a capsule endpoint in its link frame [m].
+/// Largest accepted |coordinate| of a capsule endpoint in its link frame \[m\].
 pub const MAX_CAPSULE_COORD: f64 = 10.0;
 
 struct Sink<'a> {
@@ -90,7 +90,11 @@ pub fn resolve(
         }
         None => {
             controlled = (0..facts.joints.len())
-                .filter(|&j| facts.joints[j].kind.is_movable() && !is_follower(j))
+                .filter(|&j| {
+                    facts.joints[j].kind.is_movable()
+                        && !is_follower(j)
+                        && !r.locked.contains_key(&facts.joints[j].name)
+                })
                 .collect();
         }
     }

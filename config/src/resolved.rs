@@ -77,11 +77,11 @@ pub struct ResolvedCapsule {
     pub name: String,
     /// Index into [`crate::RobotFacts::links`].
     pub link: usize,
-    /// First endpoint of the segment, link frame [m].
+    /// First endpoint of the segment, link frame \[m\].
     pub a: [f64; 3],
-    /// Second endpoint of the segment, link frame [m].
+    /// Second endpoint of the segment, link frame \[m\].
     pub b: [f64; 3],
-    /// Radius [m], > 0.
+    /// Radius \[m\], > 0.
     pub radius: f64,
     /// Origin of the entry.
     pub source: CapsuleSource,
@@ -109,9 +109,9 @@ pub struct ResolvedRobot {
 /// The resolved configuration.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ResolvedConfig {
-    /// Control rate [Hz].
+    /// Control rate \[Hz\].
     pub rate_hz: f64,
-    /// Control period [s] = 1 / rate.
+    /// Control period \[s\] = 1 / rate.
     pub period_s: f64,
     /// The robot.
     pub robot: ResolvedRobot,

@@ -1,1 +1,99 @@
-//! Shared helpers of hik's end-to-end and conformance tests.
+//! Shared helpers of hik's end-to-end and conformance tests: where the shared reference data
+//! is, how to run `hikd`, and a counting allocator.
+#![allow(clippy::print_stderr)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::sync::OnceLock;
+
+pub mod alloc;
+
+/// The repository root (the directory of the workspace `Cargo.toml`).
+pub fn repo_root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..").canonicalize().expect("repo root")
+}
+
+/// `../shared` next to the checkout, if present. Override with `HIK_SHARED_DIR`.
+pub fn shared_dir() -> Option<PathBuf> {
+    let dir = std::env::var_os("HIK_SHARED_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| repo_root().join("../shared"));
+    dir.join("vectors").is_dir().then_some(dir)
+}
+
+/// The shared data directory, or print a visible skip message and return `None`.
+pub fn shared_or_skip(test: &str) -> Option<PathBuf> {
+    let d = shared_dir();
+    if d.is_none() {
+        eprintln!(
+            "SKIPPED {test}: ../shared (reference vectors and robots) is absent; set HIK_SHARED_DIR"
+        );
+    }
+    d
+}
+
+/// Path of the `hikd` binary of the profile these tests were built with, built if needed.
+pub fn hikd() -> &'static Path {
+    static BIN: OnceLock<PathBuf> = OnceLock::new();
+    BIN.get_or_init(|| {
+        let exe = std::env::current_exe().expect("test executable path");
+        // target/<profile>/deps/<test>-<hash>
+        let profile_dir = exe.parent().and_then(Path::parent).expect("target/<profile>");
+        let profile = profile_dir.file_name().and_then(|s| s.to_str()).unwrap_or("debug");
+        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+        let profile_arg = if profile == "debug" { "dev" } else { profile };
+        let status = Command::new(cargo)
+            .args([
+                "build",
+                "--quiet",
+                "-p",
+                "hik-daemon",
+                "--bin",
+                "hikd",
+                "--profile",
+                profile_arg,
+            ])
+            .current_dir(repo_root())
+            .status()
+            .expect("run cargo build for hikd");
+        assert!(status.success(), "building hikd failed");
+        let bin = profile_dir.join("hikd");
+        assert!(bin.exists(), "{} missing after build", bin.display());
+        bin
+    })
+}
+
+/// Run `hikd` with `args`.
+pub fn run_hikd<I, S>(args: I) -> Output
+where
+    I: IntoIterator<Item = S>,
+    S: AsRef<std::ffi::OsStr>,
+{
+    Command::new(hikd()).args(args).output().expect("run hikd")
+}
+
+/// A fresh temporary directory under the system temp dir (removed on drop).
+pub struct TempDir(PathBuf);
+
+impl TempDir {
+    /// Create one; `tag` goes into its name.
+    pub fn new(tag: &str) -> Self {
+        static N: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
+        let n = N.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        let p = std::env::temp_dir().join(format!("hik-test-{tag}-{}-{n}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&p);
+        std::fs::create_dir_all(&p).expect("create temp dir");
+        Self(p)
+    }
+
+    /// Its path.
+    pub fn path(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}

@@ -106,7 +106,7 @@ impl ModelSpec {
 enum QSource {
     /// No motion (fixed joint).
     Fixed,
-    /// q[index] (column index + base offset), times `scale`, plus `offset`.
+    /// q\[index\] (column index + base offset), times `scale`, plus `offset`.
     Var { index: u16, scale: f64, offset: f64 },
     /// A constant position.
     Constant(f64),
@@ -414,7 +414,7 @@ impl Kinematics {
         self.qj[link.index()]
     }
 
-    /// Jacobian of the point `point_local` (link frame [m]) fixed in `link`; see the module
+    /// Jacobian of the point `point_local` (link frame \[m\]) fixed in `link`; see the module
     /// docs for rows and columns. Written into `out` (6 × nv, every entry overwritten).
     ///
     /// # Panics
@@ -433,7 +433,7 @@ impl Kinematics {
         self.point_jacobian_world(link, &p, out);
     }
 
-    /// As [`Self::point_jacobian`], with the point given in world coordinates [m] (e.g. a
+    /// As [`Self::point_jacobian`], with the point given in world coordinates \[m\] (e.g. a
     /// collision witness point); the point is taken as fixed in `link`.
     ///
     /// # Panics

@@ -10,3 +10,6 @@ pub mod urdf;
 
 pub use kinematics::{KinStatus, Kinematics, LinkId, ModelSpec};
 pub use urdf::{RobotDescription, UrdfError};
+
+#[cfg(test)]
+mod tests;

@@ -137,28 +137,28 @@ pub enum UrdfError {
 /// Collision geometry of a link, in the link frame.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Geometry {
-    /// Cylinder along the collision origin's z axis, centred on it [m].
+    /// Cylinder along the collision origin's z axis, centred on it \[m\].
     Cylinder {
-        /// Radius [m].
+        /// Radius \[m\].
         radius: f64,
-        /// Length [m].
+        /// Length \[m\].
         length: f64,
     },
-    /// Capsule along z, centred (URDF 1.2 / SDF-style extension) [m].
+    /// Capsule along z, centred (URDF 1.2 / SDF-style extension) \[m\].
     Capsule {
-        /// Radius [m].
+        /// Radius \[m\].
         radius: f64,
-        /// Length of the segment [m].
+        /// Length of the segment \[m\].
         length: f64,
     },
-    /// Sphere [m].
+    /// Sphere \[m\].
     Sphere {
-        /// Radius [m].
+        /// Radius \[m\].
         radius: f64,
     },
-    /// Box, centred [m].
+    /// Box, centred \[m\].
     Box {
-        /// Edge lengths x, y, z [m].
+        /// Edge lengths x, y, z \[m\].
         size: [f64; 3],
     },
     /// Mesh file, URI as written (`package://…`, `file://…` or a path), with its scale.
@@ -186,9 +186,9 @@ pub struct LinkDesc {
     pub name: String,
     /// Index of the joint whose child it is (`None` for the root).
     pub parent_joint: Option<usize>,
-    /// Mass [kg] (0 without `<inertial>`).
+    /// Mass \[kg\] (0 without `<inertial>`).
     pub mass: f64,
-    /// Centre of mass in the link frame [m].
+    /// Centre of mass in the link frame \[m\].
     pub com: Vector3<f64>,
     /// Collision elements.
     pub collisions: Vec<CollisionDesc>,
@@ -602,9 +602,12 @@ fn cycle_error(
         }
     }
     let from = seen.iter().position(|&x| x == l).unwrap_or(0);
+    // `seen` runs child → parent; print parent → child and close the loop.
     let mut names: Vec<&str> =
         seen[from..].iter().rev().map(|&x| robot.links[x].name.as_str()).collect();
-    names.push(robot.links[l].name.as_str());
+    if let Some(&first) = names.first() {
+        names.push(first);
+    }
     UrdfError::Cycle { file: file.to_owned(), links: names.join(" → ") }
 }
 

@@ -59,9 +59,9 @@ impl Ctx<'_> {
 enum JointMap {
     /// Free flyer: q[idx..idx+7] = position, quaternion xyzw.
     FreeFlyer { idx_q: usize },
-    /// One scalar: q[idx].
+    /// One scalar: q\[idx\].
     Scalar { idx_q: usize, col: usize },
-    /// Unit-circle (continuous joint): angle = atan2(q[idx+1], q[idx]).
+    /// Unit-circle (continuous joint): angle = atan2(q[idx+1], q\[idx\]).
     Circle { idx_q: usize, col: usize },
 }
 

@@ -1,0 +1,146 @@
+//! Resolution against hand-written facts: defaults, mimic chains, locked joints, cylinders,
+//! and the key path of every refusal.
+
+use crate::facts::*;
+use crate::file::MimicMode;
+use crate::resolved::{CapsuleSource, MimicSource};
+use crate::{parse_str, resolve};
+
+fn limits(lower: f64, upper: f64) -> LimitFacts {
+    LimitFacts { lower, upper, velocity: 1.0, effort: 1.0 }
+}
+
+/// base → j1 (revolute) → l1 → j2 (continuous) → l2 → j3 (mimic of j1, ×2 + 0.1) → l3
+///      → j4 (mimic of j3, ×−1) → l4 → j5 (fixed) → l5 (with a cylinder)
+fn facts() -> RobotFacts {
+    let link = |name: &str, pj: Option<usize>| LinkFacts {
+        name: name.into(),
+        parent_joint: pj,
+        cylinders: vec![],
+    };
+    let joint = |name: &str, kind, p, mimic: Option<(&str, f64, f64)>| JointFacts {
+        name: name.into(),
+        kind,
+        parent_link: p,
+        child_link: p + 1,
+        limits: limits(-1.0, 1.0),
+        mimic: mimic.map(|(m, a, b)| MimicFacts { master: m.into(), multiplier: a, offset: b }),
+    };
+    let mut links: Vec<_> = ["base", "l1", "l2", "l3", "l4", "l5"]
+        .iter()
+        .enumerate()
+        .map(|(i, n)| link(n, i.checked_sub(1)))
+        .collect();
+    links[5].cylinders.push(CylinderCapsule {
+        a: [0.0, 0.0, -0.1],
+        b: [0.0, 0.0, 0.1],
+        radius: 0.05,
+    });
+    RobotFacts {
+        name: "t".into(),
+        links,
+        joints: vec![
+            joint("j1", JointKind::Revolute, 0, None),
+            joint("j2", JointKind::Continuous, 1, None),
+            joint("j3", JointKind::Revolute, 2, Some(("j1", 2.0, 0.1))),
+            joint("j4", JointKind::Revolute, 3, Some(("j3", -1.0, 0.0))),
+            joint("j5", JointKind::Fixed, 4, None),
+        ],
+        excluded_links: vec!["outside".into()],
+        excluded_joints: vec![],
+    }
+}
+
+#[test]
+fn defaults_control_every_movable_joint_and_chain_mimics() {
+    let f = parse_str("", "empty.toml").expect("an empty file is all defaults");
+    assert_eq!(f.rate_hz, 1000.0);
+    let r = resolve(&f, "empty.toml", &facts()).expect("resolves");
+    let names: Vec<_> = r.robot.joints.iter().map(|j| j.name.as_str()).collect();
+    assert_eq!(names, ["j1", "j2"]);
+    // j2 is continuous: unbounded position.
+    assert_eq!(r.robot.joints[1].limits.lower, f64::NEG_INFINITY);
+    // j4 = −1 · j3 = −1 · (2 · j1 + 0.1): the chain resolves to j1.
+    let j4 = r.robot.followers.iter().find(|m| m.joint == 3).expect("j4 follows");
+    assert_eq!((j4.master, j4.multiplier, j4.offset), (MimicSource::Controlled(0), -2.0, -0.1));
+    assert!(r.robot.capsules.is_empty(), "cylinders are read only on request");
+    assert_eq!(r.period_s, 1e-3);
+}
+
+#[test]
+fn locking_a_master_locks_its_followers_and_cylinders_import() {
+    let f = parse_str(
+        "rate-hz = 100\n[robot]\ncapsules-from-urdf-cylinders = true\n[robot.locked]\nj1 = 0.5\n",
+        "c.toml",
+    )
+    .expect("parses");
+    let r = resolve(&f, "c.toml", &facts()).expect("resolves");
+    assert_eq!(r.robot.joints.len(), 1);
+    assert_eq!(r.robot.locked[0].position, 0.5);
+    let j3 = r.robot.followers.iter().find(|m| m.joint == 2).expect("j3 follows");
+    assert_eq!(j3.master, MimicSource::Locked(0.5));
+    assert_eq!(r.robot.capsules.len(), 1);
+    assert_eq!(r.robot.capsules[0].source, CapsuleSource::UrdfCylinder(0));
+    assert_eq!(r.robot.capsules[0].name, "l5#cylinder0");
+}
+
+#[test]
+fn independent_mimics_are_ordinary_joints() {
+    let f = parse_str("[robot]\nmimic = \"independent\"\n", "i.toml").expect("parses");
+    let r = resolve(&f, "i.toml", &facts()).expect("resolves");
+    assert_eq!(r.robot.joints.len(), 4);
+    assert!(r.robot.followers.is_empty());
+    assert_eq!(r.robot.mimic, MimicMode::Independent);
+}
+
+#[test]
+fn every_refusal_has_its_key_path() {
+    let text = r#"
+rate-hz = 20000
+[robot]
+joints = ["j1", "j3", "j5", "nope"]
+[robot.limits.j1]
+upper = 2.0
+[robot.limits.j2]
+lower = -5.0
+[robot.locked]
+j1 = 0.0
+[[robot.capsules]]
+link = "outside"
+a = [0, 0, 0]
+b = [0, 0, 0]
+radius = 0.1
+[[robot.capsules]]
+link = "l1"
+name = "x"
+a = [0, 0, 0]
+b = [0, 0, 0]
+radius = 0.1
+[[robot.capsules]]
+link = "l2"
+name = "x"
+a = [0, 0, 0]
+b = [0, 0, 0]
+radius = 0.1
+"#;
+    let f = parse_str(text, "bad.toml").expect("parses");
+    let errs = resolve(&f, "bad.toml", &facts()).expect_err("refused").0;
+    let keys: Vec<_> = errs.iter().map(|e| e.key.as_str()).collect();
+    assert_eq!(
+        keys,
+        [
+            "rate-hz",
+            "robot.joints[1]",
+            "robot.joints[2]",
+            "robot.joints[3]",
+            "robot.limits.j1.upper",
+            "robot.limits.j2",
+            "robot.locked.j1",
+            "robot.capsules[0].link",
+            "robot.capsules[2].name",
+        ],
+        "{errs:#?}"
+    );
+    assert!(errs.iter().all(|e| e.file == "bad.toml"));
+    assert!(errs[1].to_string().contains("mimics \"j1\""));
+}
