@@ -1,6 +1,6 @@
 //! A counting global allocator: each test binary that proves "no allocation" installs it with
 //!
-//! ```ignore
+//! ```text
 //! #[global_allocator]
 //! static ALLOC: hik_tests::alloc::Counting = hik_tests::alloc::Counting;
 //! ```

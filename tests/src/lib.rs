@@ -25,7 +25,10 @@ pub fn shared_dir() -> Option<PathBuf> {
 pub fn shared_or_skip(test: &str) -> Option<PathBuf> {
     let d = shared_dir();
     if d.is_none() {
-        eprintln!(
+        // Written past the test harness's output capture, so that the skip is always visible.
+        use std::io::Write as _;
+        let _ = writeln!(
+            std::io::stderr(),
             "SKIPPED {test}: ../shared (reference vectors and robots) is absent; set HIK_SHARED_DIR"
         );
     }
