@@ -20,3 +20,4 @@
 pub mod model;
 pub mod offline;
 pub mod setup;
+pub mod solver;

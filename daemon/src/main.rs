@@ -33,6 +33,12 @@ enum Command {
         #[arg(long, default_value = ".")]
         robots_dir: PathBuf,
     },
+    /// Solve every problem of an `oracle.hqp.v1` file (a `"sequence": true` file in order,
+    /// warm-started) and print `hik.hqp.result.v1` JSON.
+    SolveHqp {
+        /// The input file.
+        file: PathBuf,
+    },
     /// List the embedded robots.
     Robots,
 }
@@ -73,6 +79,16 @@ fn main() -> ExitCode {
                 }
             }
         }
+        Command::SolveHqp { file } => match hik_daemon::offline::hqp::run(&file) {
+            Ok(v) => {
+                println!("{v}");
+                ExitCode::SUCCESS
+            }
+            Err(e) => {
+                eprintln!("hikd solve-hqp: {e}");
+                ExitCode::FAILURE
+            }
+        },
         Command::Robots => {
             for r in hik_config::builtin::ROBOTS {
                 println!("builtin:{:<12} {}", r.name, r.description);

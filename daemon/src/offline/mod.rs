@@ -1,6 +1,7 @@
 //! Off-line commands of `hikd` as library functions (JSON in, JSON out), so that the binary
 //! stays thin and tests can drive the same code. Cold paths: they allocate freely.
 
+pub mod hqp;
 pub mod kinematics;
 
 /// Why an off-line command failed.

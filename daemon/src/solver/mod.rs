@@ -1,0 +1,32 @@
+//! Hierarchical least squares with equality and inequality rows at every level, solved by a
+//! hierarchical complete orthogonal decomposition (HCOD) inside one active-set loop.
+//!
+//! # The problem
+//! Variables x ∈ Rⁿ. Levels k = 0..p−1 in strict priority (0 first). Row j of a level reads
+//! `lo_j ≤ a_j·x ≤ hi_j` (either side may be infinite; `lo = hi` is an equality). Its signed
+//! violation is `v_j(x) = max(0, a_j·x − hi_j) − max(0, lo_j − a_j·x)` and the level's cost
+//! `c_k(x) = Σ_j v_j(x)²`. The solution is the lexicographic minimiser of (c_0, …, c_{p−1}),
+//! and among those the x of least norm. An infeasible level is normal: it gets its least
+//! violation and the lower levels go on in what freedom is left.
+//!
+//! # The method
+//! The active rows (equalities, and inequalities at one side) of all levels, in priority
+//! order, are decomposed as `A = Q H Yᵀ` with one orthogonal Y for all levels and a per-level
+//! orthogonal Q: level k's rows of H are `r_k` rank rows `[M_k L_k 0]` (L_k lower triangular)
+//! and `m_k − r_k` rows `[N_k 0 0]` that depend on higher levels. Rank decisions compare a
+//! row's remaining norm with its own norm (relative, never one coefficient). The primal is a
+//! forward substitution in `y = Yᵀx` (trailing block 0: the minimum norm), the multipliers of
+//! each objective a back substitution. One loop steps toward the primal of the current active
+//! set, adds the first blocking row of any level, and otherwise certifies objectives in order
+//! with a stage pointer that never moves back; a certified level's rows with a non-zero
+//! multiplier are frozen and its violated rows fixed at their achieved value.
+//!
+//! This version rebuilds the decomposition after every active-set change; the Givens-update
+//! version replaces `decompose` without changing the loop.
+//!
+//! # Allocation
+//! [`Hqp::new`] allocates for the capacity; filling rows and [`Hqp::solve`] allocate nothing.
+
+mod hcod;
+
+pub use hcod::{Capacity, Hqp, RowState, Settings, SetupError, SolveStatus};
