@@ -8,9 +8,10 @@
 //! |---|---|
 //! | [`model`] | URDF reading, the flat kinematic tree, forward kinematics, point Jacobians |
 //! | [`setup`] | start-up: configuration + URDF → resolved configuration and model |
+//! | [`solver`] | the HCOD hierarchical least-squares solver (equalities and inequalities at every level) |
 //!
 //! Later modules plug into the same types: `collision` (capsule distances, damper rows),
-//! `solver` (the HCOD hierarchical solver), `tasks` and `control` (the cycle). The runtime
+//! `tasks` and `control` (the cycle). The runtime
 //! shell (shared-memory channels, real-time thread, timing) lives in the binary.
 //!
 //! Conventions: SI units and radians; frames are named in the docs of every type (world-from-

@@ -8,7 +8,7 @@ use std::time::Instant;
 use serde_json::{Value, json};
 
 use super::OfflineError;
-use crate::solver::{Capacity, Hqp, Settings};
+use crate::solver::{Capacity, Hqp, RowState, Settings};
 
 /// Input schema.
 pub const INPUT_SCHEMA: &str = "oracle.hqp.v1";
@@ -171,14 +171,29 @@ pub fn run_str(text: &str, file: &str) -> Result<Value, OfflineError> {
         let solve_us = t0.elapsed().as_secs_f64() * 1e6;
         let mut levels = Vec::with_capacity(p.levels.len());
         let mut j = 0;
-        for l in &p.levels {
+        for (k, l) in p.levels.iter().enumerate() {
+            let first = j;
             let eq: Vec<f64> =
                 (0..l.eq_a.len()).map(|i| hqp.row_value(j + i) - l.eq_b[i]).collect();
             j += l.eq_a.len();
             let iv: Vec<f64> = (0..l.in_a.len()).map(|i| hqp.violation(j + i)).collect();
             j += l.in_a.len();
             let slack = (eq.iter().chain(&iv).map(|v| v * v).sum::<f64>()).sqrt();
-            levels.push(json!({"slack_norm": slack, "eq_residual": eq, "ineq_violation": iv}));
+            // Active inequality rows of the level: (index among its inequality rows, side).
+            let active: Vec<Value> = (0..l.in_a.len())
+                .filter_map(|i| match hqp.row_state(first + l.eq_a.len() + i) {
+                    RowState::Lower => Some(json!([i, "lo"])),
+                    RowState::Upper => Some(json!([i, "hi"])),
+                    _ => None,
+                })
+                .collect();
+            levels.push(json!({
+                "slack_norm": slack,
+                "eq_residual": eq,
+                "ineq_violation": iv,
+                "rank": hqp.rank(k),
+                "active": active,
+            }));
         }
         results.push(json!({
             "id": p.id,

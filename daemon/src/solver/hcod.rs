@@ -407,7 +407,22 @@ impl Hqp {
             for k in first..=self.p {
                 let scale = self.multipliers(k);
                 if let Some(j) = self.most_wrong(k, scale) {
-                    self.state[j] = RowState::Inactive;
+                    // A row whose value went through its whole interval is violated on the
+                    // other side: it changes side instead of leaving the active set.
+                    let v = self.dot_row(j, &self.x);
+                    self.state[j] = match self.state[j] {
+                        RowState::Upper if v < self.lo[j] - self.tol_bound(j, self.lo[j]) => {
+                            RowState::Lower
+                        }
+                        RowState::Lower if v > self.hi[j] + self.tol_bound(j, self.hi[j]) => {
+                            RowState::Upper
+                        }
+                        _ => RowState::Inactive,
+                    };
+                    if self.state[j] != RowState::Inactive {
+                        self.target[j] =
+                            if self.state[j] == RowState::Lower { self.lo[j] } else { self.hi[j] };
+                    }
                     self.last_removed = Some(j);
                     self.changes += 1;
                     removed = true;

@@ -30,3 +30,6 @@
 mod hcod;
 
 pub use hcod::{Capacity, Hqp, RowState, Settings, SetupError, SolveStatus};
+
+#[cfg(test)]
+mod tests;

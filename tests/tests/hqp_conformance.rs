@@ -1,0 +1,118 @@
+//! `hikd solve-hqp` against the certified references of ../shared/vectors: the 140 random
+//! hierarchies of hqp.json, the anchor problem and its variants, and the three 1000-problem
+//! tracking sequences (solved in order, warm-started). Per level: slack norm, equality
+//! residuals and inequality violations within 1e-7 (1 + |ref|); x within 1e-6 (1 + ‖x_ref‖).
+
+use std::path::Path;
+
+use serde_json::Value;
+
+fn nums(v: &Value) -> Vec<f64> {
+    v.as_array().expect("array").iter().map(|x| x.as_f64().expect("number")).collect()
+}
+
+/// Compares; returns (problems compared, problems skipped as unverified).
+fn compare(input: &Path, reference: &Value, only_verified: bool) -> (usize, usize) {
+    let out = hik_tests::run_hikd(["solve-hqp".as_ref(), input.as_os_str()]);
+    assert!(out.status.success(), "solve-hqp failed: {}", String::from_utf8_lossy(&out.stderr));
+    let got: Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    assert_eq!(got["schema"], "hik.hqp.result.v1");
+    let rp = reference["problems"].as_array().expect("problems");
+    let gp = got["problems"].as_array().expect("problems");
+    assert_eq!(rp.len(), gp.len());
+    let (mut compared, mut skipped) = (0, 0);
+    for (r, g) in rp.iter().zip(gp) {
+        let id = &r["id"];
+        assert_eq!(g["status"], "optimal", "problem {id}: status {}", g["status"]);
+        if only_verified && r["verified"] == false {
+            skipped += 1;
+            continue;
+        }
+        compared += 1;
+        let sol = &r["solution"];
+        for (k, (rl, gl)) in sol["levels"]
+            .as_array()
+            .expect("levels")
+            .iter()
+            .zip(g["levels"].as_array().expect("levels"))
+            .enumerate()
+        {
+            let (a, b) = (
+                rl["slack_norm"].as_f64().expect("slack"),
+                gl["slack_norm"].as_f64().expect("slack"),
+            );
+            assert!(
+                (a - b).abs() <= 1e-7 * (1.0 + a.abs()),
+                "problem {id} level {k}: slack {b} vs {a}"
+            );
+            for key in ["eq_residual", "ineq_violation"] {
+                for (i, (a, b)) in nums(&rl[key]).iter().zip(nums(&gl[key])).enumerate() {
+                    assert!(
+                        (a - b).abs() <= 1e-7 * (1.0 + a.abs()),
+                        "problem {id} level {k} {key}[{i}]: {b} vs {a}"
+                    );
+                }
+            }
+        }
+        let (xr, xg) = (nums(&sol["x"]), nums(&g["x"]));
+        let xn = xr.iter().map(|v| v * v).sum::<f64>().sqrt();
+        let dx = xr.iter().zip(&xg).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+        assert!(dx <= 1e-6 * (1.0 + xn), "problem {id}: |dx| {dx:e} for |x| {xn}");
+    }
+    (compared, skipped)
+}
+
+fn read(p: &Path) -> Value {
+    serde_json::from_str(&std::fs::read_to_string(p).expect("read")).expect("JSON")
+}
+
+#[test]
+fn random_hierarchies() {
+    let Some(shared) = hik_tests::shared_or_skip("random_hierarchies") else { return };
+    let f = shared.join("vectors/hqp/hqp.json");
+    let (n, _) = compare(&f, &read(&f), false);
+    assert_eq!(n, 140);
+}
+
+#[test]
+fn anchor_static_and_variants() {
+    let Some(shared) = hik_tests::shared_or_skip("anchor_static_and_variants") else { return };
+    let f = shared.join("vectors/anchor/anchor_static.json");
+    let (n, _) = compare(&f, &read(&f), false);
+    assert_eq!(n, 3);
+}
+
+#[test]
+fn tracking_sequences_warm_started() {
+    let Some(shared) = hik_tests::shared_or_skip("tracking_sequences_warm_started") else { return };
+    let dir = hik_tests::TempDir::new("tracking");
+    for name in ["anchor_tracking", "anchor_tracking_conflict", "anchor_tracking_escale4"] {
+        let xz = shared.join(format!("vectors/anchor/{name}.json.xz"));
+        let out = std::process::Command::new("xz")
+            .arg("-dc")
+            .arg(&xz)
+            .output()
+            .expect("run xz (xz-utils)");
+        assert!(out.status.success(), "xz -dc {}", xz.display());
+        let plain = dir.path().join(format!("{name}.json"));
+        std::fs::write(&plain, &out.stdout).expect("write");
+        let reference: Value = serde_json::from_slice(&out.stdout).expect("JSON");
+        assert_eq!(reference["sequence"], true);
+        // Every problem must be solved to optimality; the references the oracle could not
+        // certify (86 ill-conditioned ones of the conflict sequence) are not compared.
+        let (n, skipped) = compare(&plain, &reference, true);
+        eprintln!("{name}: {n} compared, {skipped} unverified references skipped");
+        assert_eq!(n + skipped, 1000);
+    }
+}
+
+#[test]
+fn refuses_a_wrong_schema() {
+    let dir = hik_tests::TempDir::new("hqp-schema");
+    let f = dir.path().join("k.json");
+    std::fs::write(&f, r#"{"schema": "oracle.kinematics.v1"}"#).expect("write");
+    let out = hik_tests::run_hikd(["solve-hqp".as_ref(), f.as_os_str()]);
+    assert!(!out.status.success());
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(e.contains("k.json") && e.contains("$.schema") && e.contains("oracle.hqp.v1"), "{e}");
+}
