@@ -370,6 +370,8 @@ impl Hqp {
         }
         self.decompose();
         self.primal();
+        // The decomposition is rebuilt only after an active-set change (`changes` moved).
+        let mut decomposed_at = self.changes;
         self.x[..n].copy_from_slice(&self.xp[..n]);
         // Rows violated at the start point enter at once (then every inactive row is satisfied).
         for j in 0..rows {
@@ -386,8 +388,11 @@ impl Hqp {
         self.status = SolveStatus::MaxIterations;
         while self.iterations < self.settings.max_iterations {
             self.iterations += 1;
-            self.decompose();
-            self.primal();
+            if self.changes != decomposed_at {
+                self.decompose();
+                self.primal();
+                decomposed_at = self.changes;
+            }
             for i in 0..n {
                 self.dir[i] = self.xp[i] - self.x[i];
             }
