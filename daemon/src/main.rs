@@ -69,10 +69,7 @@ fn main() -> ExitCode {
                 }
             };
             match result {
-                Ok(v) => {
-                    println!("{v}");
-                    ExitCode::SUCCESS
-                }
+                Ok(v) => print_json(&v),
                 Err(e) => {
                     eprintln!("hikd kinematics: {e}");
                     ExitCode::FAILURE
@@ -80,10 +77,7 @@ fn main() -> ExitCode {
             }
         }
         Command::SolveHqp { file } => match hik_daemon::offline::hqp::run(&file) {
-            Ok(v) => {
-                println!("{v}");
-                ExitCode::SUCCESS
-            }
+            Ok(v) => print_json(&v),
             Err(e) => {
                 eprintln!("hikd solve-hqp: {e}");
                 ExitCode::FAILURE
@@ -94,6 +88,20 @@ fn main() -> ExitCode {
                 println!("builtin:{:<12} {}", r.name, r.description);
             }
             ExitCode::SUCCESS
+        }
+    }
+}
+
+/// Print a result; a closed pipe (`hikd … | head`) ends the command quietly instead of a panic.
+fn print_json(v: &serde_json::Value) -> ExitCode {
+    use std::io::Write as _;
+    let mut out = std::io::stdout().lock();
+    match writeln!(out, "{v}").and_then(|()| out.flush()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("hikd: cannot write the result: {e}");
+            ExitCode::FAILURE
         }
     }
 }

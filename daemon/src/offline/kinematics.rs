@@ -65,6 +65,37 @@ enum JointMap {
     Circle { idx_q: usize, col: usize },
 }
 
+/// `{LINK: 4×4 row-major world-from-link}` for every link after the last update.
+fn placements_json(kin: &Kinematics) -> Map<String, Value> {
+    let mut placements = Map::new();
+    for (l, name) in kin.link_names().iter().enumerate() {
+        let t = kin.link_pose(crate::model::LinkId(l as u16)).to_homogeneous();
+        let rows: Vec<Value> =
+            (0..4).map(|r| json!([t[(r, 0)], t[(r, 1)], t[(r, 2)], t[(r, 3)]])).collect();
+        placements.insert(name.clone(), Value::Array(rows));
+    }
+    placements
+}
+
+/// One `point_jacobians` entry: the point's world position and its 6 × nv Jacobian (rows).
+fn point_json(
+    kin: &Kinematics,
+    link: crate::model::LinkId,
+    pl: &Vector3<f64>,
+    jac: &mut Matrix6xX<f64>,
+) -> Value {
+    kin.point_jacobian(link, pl, jac);
+    let pw = kin.point_world(link, pl);
+    let rows: Vec<Value> =
+        (0..6).map(|r| Value::Array((0..kin.nv()).map(|k| json!(jac[(r, k)])).collect())).collect();
+    json!({
+        "link": kin.link_name(link),
+        "point_local": [pl.x, pl.y, pl.z],
+        "point_world": [pw.x, pw.y, pw.z],
+        "jacobian": rows,
+    })
+}
+
 /// Run the command on the text of a file.
 ///
 /// # Errors
@@ -213,13 +244,7 @@ pub fn run_str(text: &str, file: &str, robots_dir: &Path) -> Result<Value, Offli
         if kin.update(&q) != crate::model::KinStatus::Ok {
             return Err(c.err(format!("{path}.q"), "non-finite position"));
         }
-        let mut placements = Map::new();
-        for (l, name) in kin.link_names().iter().enumerate() {
-            let t = kin.link_pose(crate::model::LinkId(l as u16)).to_homogeneous();
-            let rows: Vec<Value> =
-                (0..4).map(|r| json!([t[(r, 0)], t[(r, 1)], t[(r, 2)], t[(r, 3)]])).collect();
-            placements.insert(name.clone(), Value::Array(rows));
-        }
+        let placements = placements_json(&kin);
         let points = s.get("point_jacobians").unwrap_or(&default_points);
         let points = points
             .as_array()
@@ -236,17 +261,7 @@ pub fn run_str(text: &str, file: &str, robots_dir: &Path) -> Result<Value, Offli
                 return Err(c.err(format!("{ppath}.point_local"), "expected 3 numbers"));
             }
             let pl = Vector3::new(pl[0], pl[1], pl[2]);
-            kin.point_jacobian(link, &pl, &mut jac);
-            let pw = kin.point_world(link, &pl);
-            let rows: Vec<Value> = (0..6)
-                .map(|r| Value::Array((0..kin.nv()).map(|k| json!(jac[(r, k)])).collect()))
-                .collect();
-            pj.push(json!({
-                "link": link_name,
-                "point_local": [pl.x, pl.y, pl.z],
-                "point_world": [pw.x, pw.y, pw.z],
-                "jacobian": rows,
-            }));
+            pj.push(point_json(&kin, link, &pl, &mut jac));
         }
         out_samples.push(json!({"link_placements": placements, "point_jacobians": pj}));
     }
@@ -261,24 +276,13 @@ pub fn zero_pose_report(loaded: &crate::setup::LoadedRobot) -> Value {
     let q: Vec<f64> =
         kin.limits().iter().map(|l| 0.0_f64.clamp(l.lower.min(0.0), l.upper.max(0.0))).collect();
     let _ = kin.update(&q);
-    let mut placements = Map::new();
-    for (l, name) in kin.link_names().iter().enumerate() {
-        let t = kin.link_pose(crate::model::LinkId(l as u16)).to_homogeneous();
-        let rows: Vec<Value> =
-            (0..4).map(|r| json!([t[(r, 0)], t[(r, 1)], t[(r, 2)], t[(r, 3)]])).collect();
-        placements.insert(name.clone(), Value::Array(rows));
-    }
+    let placements = placements_json(&kin);
     let mut jac = Matrix6xX::zeros(kin.nv());
     let mut pj = Vec::new();
     for cap in &loaded.config.robot.capsules {
         let link = crate::model::LinkId(cap.link as u16);
         let p = Vector3::from(cap.a);
-        kin.point_jacobian(link, &p, &mut jac);
-        let pw = kin.point_world(link, &p);
-        let rows: Vec<Value> = (0..6)
-            .map(|r| Value::Array((0..kin.nv()).map(|k| json!(jac[(r, k)])).collect()))
-            .collect();
-        pj.push(json!({"link": kin.link_name(link), "point_local": cap.a, "point_world": [pw.x, pw.y, pw.z], "jacobian": rows}));
+        pj.push(point_json(&kin, link, &p, &mut jac));
     }
     json!({"schema": OUTPUT_SCHEMA, "q_names": kin.joint_names(), "q": q, "samples": [{"link_placements": placements, "point_jacobians": pj}]})
 }
