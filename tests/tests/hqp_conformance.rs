@@ -5,6 +5,7 @@
 
 use std::path::Path;
 
+use hik_daemon::solver::problems::{Problem, Variant};
 use serde_json::Value;
 
 fn nums(v: &Value) -> Vec<f64> {
@@ -82,21 +83,76 @@ fn anchor_static_and_variants() {
     assert_eq!(n, 3);
 }
 
+/// The reference file's levels as the generator's levels (equality rows first, ±∞ for
+/// `null` bounds).
+fn levels_of(p: &Value) -> Problem {
+    use hik_daemon::solver::problems::Level;
+    let rows = |v: &Value| -> Vec<Vec<f64>> {
+        v.as_array().map(|r| r.iter().map(nums).collect()).unwrap_or_default()
+    };
+    let bound = |v: &Value, inf: f64| -> Vec<f64> {
+        v.as_array()
+            .map(|r| r.iter().map(|x| x.as_f64().unwrap_or(inf)).collect())
+            .unwrap_or_default()
+    };
+    let levels = p["levels"]
+        .as_array()
+        .expect("levels")
+        .iter()
+        .map(|l| {
+            let mut a = rows(&l["eq"]["A"]);
+            let b = bound(&l["eq"]["b"], f64::NAN);
+            let (mut lo, mut hi) = (b.clone(), b);
+            a.extend(rows(&l["ineq"]["A"]));
+            lo.extend(bound(&l["ineq"]["lo"], f64::NEG_INFINITY));
+            hi.extend(bound(&l["ineq"]["hi"], f64::INFINITY));
+            Level { a, lo, hi }
+        })
+        .collect();
+    Problem { n: p["n"].as_u64().expect("n") as usize, levels }
+}
+
+fn unpack(xz: &Path) -> Vec<u8> {
+    let out =
+        std::process::Command::new("xz").arg("-dc").arg(xz).output().expect("run xz (xz-utils)");
+    assert!(out.status.success(), "xz -dc {}", xz.display());
+    out.stdout
+}
+
+#[test]
+fn the_generator_reproduces_the_anchor_files_bit_for_bit() {
+    let Some(shared) = hik_tests::shared_or_skip("the_generator_reproduces_the_anchor_files")
+    else {
+        return;
+    };
+    let stat = read(&shared.join("vectors/anchor/anchor_static.json"));
+    for (i, v) in Variant::ALL.into_iter().enumerate() {
+        let p0 = Problem::anchor(v);
+        assert_eq!(p0, levels_of(&stat["problems"][i]), "static {}", v.name());
+        let name = match v {
+            Variant::Base => "anchor_tracking".to_string(),
+            _ => format!("anchor_tracking_{}", v.name()),
+        };
+        let seq: Value =
+            serde_json::from_slice(&unpack(&shared.join(format!("vectors/anchor/{name}.json.xz"))))
+                .expect("JSON");
+        let ps = seq["problems"].as_array().expect("problems");
+        assert_eq!(ps.len(), 1000);
+        for (t, p) in ps.iter().enumerate() {
+            assert_eq!(p0.anchor_tracking(t), levels_of(p), "{name} t = {t}");
+        }
+    }
+}
+
 #[test]
 fn tracking_sequences_warm_started() {
     let Some(shared) = hik_tests::shared_or_skip("tracking_sequences_warm_started") else { return };
     let dir = hik_tests::TempDir::new("tracking");
     for name in ["anchor_tracking", "anchor_tracking_conflict", "anchor_tracking_escale4"] {
-        let xz = shared.join(format!("vectors/anchor/{name}.json.xz"));
-        let out = std::process::Command::new("xz")
-            .arg("-dc")
-            .arg(&xz)
-            .output()
-            .expect("run xz (xz-utils)");
-        assert!(out.status.success(), "xz -dc {}", xz.display());
+        let text = unpack(&shared.join(format!("vectors/anchor/{name}.json.xz")));
         let plain = dir.path().join(format!("{name}.json"));
-        std::fs::write(&plain, &out.stdout).expect("write");
-        let reference: Value = serde_json::from_slice(&out.stdout).expect("JSON");
+        std::fs::write(&plain, &text).expect("write");
+        let reference: Value = serde_json::from_slice(&text).expect("JSON");
         assert_eq!(reference["sequence"], true);
         // Every problem must be solved to optimality; the references the oracle could not
         // certify (86 ill-conditioned ones of the conflict sequence) are not compared.

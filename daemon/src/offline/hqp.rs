@@ -144,7 +144,7 @@ pub fn run_str(text: &str, file: &str) -> Result<Value, OfflineError> {
             .unwrap_or(1)
             .max(1),
     };
-    let mut hqp = Hqp::new(cap, Settings::default()).map_err(|e| err(file, "$", e.to_string()))?;
+    let mut hqp = Hqp::new(cap, Settings::exact()).map_err(|e| err(file, "$", e.to_string()))?;
     let mut shape = Vec::with_capacity(cap.levels);
     let mut results = Vec::with_capacity(problems.len());
     for (pi, p) in problems.iter().enumerate() {

@@ -1,5 +1,7 @@
 //! The HCOD solver: storage, decomposition, primal, multipliers and the active-set loop.
 
+const NONE: u32 = u32::MAX;
+
 /// Largest problem a solver instance accepts; everything is allocated for it in [`Hqp::new`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Capacity {
@@ -26,6 +28,10 @@ pub struct Settings {
     pub dual_tol_wrong: f64,
     /// A multiplier counts as non-zero (its row is frozen) beyond `dual_tol_freeze ·` scale.
     pub dual_tol_freeze: f64,
+    /// Damping η of the last level (see [`Hqp::set_damping`]); 0 disables it. Damping keeps
+    /// the lowest task (the posture) well-behaved near singular configurations at the cost
+    /// of an exact optimum; higher levels are never damped by default.
+    pub last_level_damping: f64,
 }
 
 impl Default for Settings {
@@ -36,7 +42,16 @@ impl Default for Settings {
             feas_tol: 1e-11,
             dual_tol_wrong: 1e-9,
             dual_tol_freeze: 1e-12,
+            last_level_damping: 1e-3,
         }
+    }
+}
+
+impl Settings {
+    /// The default settings without any damping: the exact lexicographic optimum (the
+    /// semantics of the oracle's reference files).
+    pub fn exact() -> Self {
+        Self { last_level_damping: 0.0, ..Self::default() }
     }
 }
 
@@ -113,17 +128,27 @@ pub struct Hqp {
     target: Vec<f64>,
     row_norm: Vec<f64>,
     warm_valid: bool,
-    // Decomposition: Y (n×n, column-major, stride cap.vars), per level the active rows in
-    // original order, H = Q·(A Y) row-major (stride cap.vars), e = Q·targets, Q (m×m).
-    ymat: Vec<f64>,
+    /// Damping per level set by [`Hqp::set_damping`] (`None`: the default).
+    damping: Vec<Option<f64>>,
+    // Decomposition. Active rows are packed by level into slots; `h` holds them in Y
+    // coordinates, column-major (stride `cap.rows`). Y = H_0 H_1 … is kept as the Householder
+    // vectors `rv` (vector c acts on columns c..n). Per level: rank rows first, then the
+    // dependent rows, whose entries in the level's columns hold the left reflectors W_k.
     arow: Vec<usize>,
     lstart: Vec<usize>,
-    hbuf: Vec<f64>,
-    ebuf: Vec<f64>,
-    qbuf: Vec<f64>,
-    qstart: Vec<usize>,
+    block: Vec<bool>,
     rank: Vec<usize>,
     coff: Vec<usize>,
+    h: Vec<f64>,
+    wv0: Vec<f64>,
+    wbeta: Vec<f64>,
+    nref: usize,
+    rv: Vec<f64>,
+    rbeta: Vec<f64>,
+    zbuf: Vec<f64>,
+    nrm: Vec<f64>,
+    wk: Vec<f64>,
+    sq: Vec<f64>,
     // Vectors.
     x: Vec<f64>,
     xp: Vec<f64>,
@@ -131,11 +156,15 @@ pub struct Hqp {
     dir: Vec<f64>,
     rho: Vec<f64>,
     mu: Vec<f64>,
+    g: Vec<f64>,
+    tmp: Vec<f64>,
     lam: Vec<f64>,
     res: Vec<f64>,
+    ev: Vec<f64>,
     // Results.
     iterations: usize,
     changes: usize,
+    decompositions: usize,
     status: SolveStatus,
     last_removed: Option<usize>,
 }
@@ -164,25 +193,36 @@ impl Hqp {
             target: vec![0.0; nr],
             row_norm: vec![0.0; nr],
             warm_valid: false,
-            ymat: vec![0.0; nv * nv],
+            damping: vec![None; nl],
             arow: vec![0; nr],
             lstart: vec![0; nl + 1],
-            hbuf: vec![0.0; nr * nv],
-            ebuf: vec![0.0; nr],
-            qbuf: vec![0.0; nr * nr],
-            qstart: vec![0; nl + 1],
+            block: vec![false; nl],
             rank: vec![0; nl],
             coff: vec![0; nl + 1],
+            h: vec![0.0; nr * nv],
+            wv0: vec![0.0; nv],
+            wbeta: vec![0.0; nv],
+            nref: 0,
+            rv: vec![0.0; nv * nv],
+            rbeta: vec![0.0; nv],
+            zbuf: vec![0.0; nv * nv],
+            nrm: vec![0.0; nr],
+            wk: vec![0.0; nr],
+            sq: vec![0.0; nv * nv],
             x: vec![0.0; nv],
             xp: vec![0.0; nv],
             y: vec![0.0; nv],
             dir: vec![0.0; nv],
             rho: vec![0.0; nv],
             mu: vec![0.0; nv],
+            g: vec![0.0; nv],
+            tmp: vec![0.0; nv],
             lam: vec![0.0; nr],
             res: vec![0.0; nr],
+            ev: vec![0.0; nr],
             iterations: 0,
             changes: 0,
+            decompositions: 0,
             status: SolveStatus::Optimal,
             last_removed: None,
         })
@@ -288,6 +328,37 @@ impl Hqp {
         self.changes
     }
 
+    /// Decompositions built in the last solve (one per active-set change that needed one).
+    pub fn decompositions(&self) -> usize {
+        self.decompositions
+    }
+
+    /// Damp level `k` with factor `eta` ≥ 0 (0: exact), overriding
+    /// [`Settings::last_level_damping`] for that level until [`Hqp::clear_damping`]. The
+    /// level's own coordinates then solve `min ‖L z − b‖² + η²‖z‖²` (damped least squares in
+    /// the level's part of the freedom; higher levels are never affected). Meant for equality
+    /// levels (tasks, posture); a damped level's rows keep their targets when it is certified.
+    /// A negative or non-finite `eta` counts as 0.
+    pub fn set_damping(&mut self, k: usize, eta: f64) {
+        if k < self.damping.len() {
+            self.damping[k] = Some(if eta.is_finite() && eta > 0.0 { eta } else { 0.0 });
+        }
+    }
+
+    /// Back to the default damping on every level.
+    pub fn clear_damping(&mut self) {
+        self.damping.fill(None);
+    }
+
+    /// Damping in effect at level k.
+    pub fn damping_of(&self, k: usize) -> f64 {
+        match self.damping.get(k).copied().flatten() {
+            Some(eta) => eta,
+            None if k + 1 == self.p => self.settings.last_level_damping,
+            None => 0.0,
+        }
+    }
+
     /// Status of the last solve.
     pub fn status(&self) -> SolveStatus {
         self.status
@@ -328,6 +399,7 @@ impl Hqp {
         let rows = self.level_start[self.p];
         self.iterations = 0;
         self.changes = 0;
+        self.decompositions = 0;
         self.last_removed = None;
         // Validate the input.
         let s = self.cap.vars;
@@ -335,7 +407,9 @@ impl Hqp {
         for j in 0..rows {
             let a = &self.a[j * s..j * s + n];
             let (lo, hi) = (self.lo[j], self.hi[j]);
-            if a.iter().any(|v| !v.is_finite())
+            // A NaN or infinite coefficient (or one whose square overflows) makes ‖a‖² non-finite.
+            let ss = dot(a, a);
+            if !ss.is_finite()
                 || lo.is_nan()
                 || hi.is_nan()
                 || lo > hi
@@ -344,7 +418,7 @@ impl Hqp {
             {
                 ok = false;
             }
-            self.row_norm[j] = a.iter().map(|v| v * v).sum::<f64>().sqrt();
+            self.row_norm[j] = ss.sqrt();
         }
         if !ok {
             self.x[..n].fill(0.0);
@@ -445,6 +519,14 @@ impl Hqp {
         self.status
     }
 
+    /// Rebuild the decomposition and the primal of the current active set, as after a solve
+    /// (for benchmarks: the cost of one factorisation).
+    #[doc(hidden)]
+    pub fn refactor(&mut self) {
+        self.decompose();
+        self.primal();
+    }
+
     fn tol_bound(&self, j: usize, bound: f64) -> f64 {
         self.settings.feas_tol * (1.0 + bound.abs()).max(self.row_norm[j])
     }
@@ -503,242 +585,349 @@ impl Hqp {
     }
 
     /// Rebuild the hierarchical decomposition of the active rows.
+    ///
+    /// Levels whose rows fit in the variables (cumulated active rows ≤ n) are kept in "row
+    /// form": their rows live in `h` in Y coordinates and every reflector is applied to them as
+    /// it is made. The levels below (typically a posture level with n rows) are in "block
+    /// form": only their own block `A_k Y[:, c_k..]` is formed, from an explicit basis of the
+    /// remaining freedom, and their `M` parts are used as vectors. This costs
+    /// O(f·Σ(n − c) + m n f) for such a level instead of O(m·Σ(n − c)).
     fn decompose(&mut self) {
-        let n = self.n;
-        let s = self.cap.vars;
-        // Y = I.
-        for c in 0..n {
-            for r in 0..n {
-                self.ymat[r + c * s] = if r == c { 1.0 } else { 0.0 };
-            }
-        }
-        let mut na = 0usize; // active rows so far
-        let mut qoff = 0usize;
-        let mut col = 0usize; // first free column
+        self.decompositions += 1;
+        let (n, s, rs) = (self.n, self.cap.vars, self.cap.rows);
+        let mut na = 0usize;
         for k in 0..self.p {
             self.lstart[k] = na;
-            self.qstart[k] = qoff;
-            self.coff[k] = col;
-            for j in self.level_rows(k) {
+            for j in self.level_start[k]..self.level_start[k + 1] {
                 if self.state[j] != RowState::Inactive {
                     self.arow[na] = j;
                     na += 1;
                 }
             }
-            let ls = self.lstart[k];
-            let m = na - ls;
-            // H rows = a_j · Y, e = targets, Q = I.
-            for t in 0..m {
-                let j = self.arow[ls + t];
-                for c in 0..n {
-                    let mut acc = 0.0;
-                    for r in 0..n {
-                        acc += self.a[j * s + r] * self.ymat[r + c * s];
-                    }
-                    self.hbuf[(ls + t) * s + c] = acc;
+        }
+        self.lstart[self.p] = na;
+        // Level 0 is always in row form (its basis is the identity).
+        let mut first_block = self.p;
+        for k in 1..self.p {
+            if self.lstart[k + 1] > n {
+                first_block = k;
+                break;
+            }
+        }
+        for k in 0..self.p {
+            self.block[k] = k >= first_block;
+        }
+        let rend = self.lstart[first_block];
+        for t in 0..rend {
+            let j = self.arow[t];
+            for c in 0..n {
+                self.h[t + c * rs] = self.a[j * s + c];
+            }
+        }
+        let mut col = 0usize;
+        self.nref = 0;
+        for k in 0..self.p {
+            self.coff[k] = col;
+            let (ls, le) = (self.lstart[k], self.lstart[k + 1]);
+            let m = le - ls;
+            let block = self.block[k];
+            if block && m > 0 && col < n {
+                // Z = Y[:, col..n], then the level's block A_k Z.
+                for c in col..n {
+                    let z = &mut self.zbuf[(c - col) * s..(c - col) * s + n];
+                    z.fill(0.0);
+                    z[c] = 1.0;
+                    apply_y(&self.rv, &self.rbeta, self.nref, s, n, z);
                 }
-                self.ebuf[ls + t] = self.target[j];
-                for u in 0..m {
-                    self.qbuf[qoff + t * m + u] = if t == u { 1.0 } else { 0.0 };
+                for t in ls..le {
+                    let j = self.arow[t];
+                    let u = unit_column(&self.a[j * s..j * s + n]);
+                    if u != NONE {
+                        let (i, av) = (u as usize, self.a[j * s + u as usize]);
+                        for c in col..n {
+                            self.h[t + c * rs] = av * self.zbuf[(c - col) * s + i];
+                        }
+                    } else {
+                        let row = &self.a[j * s..j * s + n];
+                        for c in col..n {
+                            self.h[t + c * rs] = dot(row, &self.zbuf[(c - col) * s..][..n]);
+                        }
+                    }
                 }
             }
+            let cstart = if block { col } else { 0 };
+            let tend = if block { le } else { rend };
             // Row-pivoted Householder on the free columns.
             let mut r = 0usize;
             while r < m && col + r < n {
                 let j0 = col + r;
-                let (mut best, mut bnorm) = (r, -1.0);
-                for t in r..m {
-                    let row = &self.hbuf[(ls + t) * s..(ls + t) * s + n];
-                    let nn: f64 = row[j0..n].iter().map(|v| v * v).sum();
-                    if nn > bnorm {
-                        bnorm = nn;
-                        best = t;
+                let nrm = &mut self.nrm[ls + r..le];
+                nrm.fill(0.0);
+                for c in j0..n {
+                    let hc = &self.h[c * rs + ls + r..c * rs + le];
+                    for (q, v) in nrm.iter_mut().zip(hc) {
+                        *q += v * v;
                     }
                 }
-                let tail = bnorm.max(0.0).sqrt();
-                let own = self.row_norm[self.arow_original(ls, m, best, qoff)];
+                let (mut best, mut bn) = (ls + r, -1.0);
+                for (i, &v) in nrm.iter().enumerate() {
+                    if v > bn {
+                        (best, bn) = (ls + r + i, v);
+                    }
+                }
+                let tail = bn.max(0.0).sqrt();
+                let own = self.row_norm[self.arow[best]];
                 if !(tail > self.settings.rank_tol * own) || tail == 0.0 {
                     break;
                 }
-                if best != r {
-                    self.swap_rows(ls, m, qoff, r, best);
+                let t = ls + r;
+                if best != t {
+                    for c in cstart..n {
+                        self.h.swap(t + c * rs, best + c * rs);
+                    }
+                    self.arow.swap(t, best);
                 }
-                // Reflector v on row r, columns j0..n, mapping it to (alpha, 0, ..., 0).
-                let base = (ls + r) * s;
-                let u0 = self.hbuf[base + j0];
+                let u0 = self.h[t + j0 * rs];
                 let alpha = if u0 >= 0.0 { -tail } else { tail };
-                self.dir[..n - j0].copy_from_slice(&self.hbuf[base + j0..base + n]);
-                self.dir[0] -= alpha;
-                let vtv: f64 = self.dir[..n - j0].iter().map(|v| v * v).sum();
-                if vtv > 0.0 {
-                    let beta = 2.0 / vtv;
-                    for t in r..m {
-                        let rb = (ls + t) * s + j0;
-                        let sdot: f64 = (0..n - j0).map(|q| self.hbuf[rb + q] * self.dir[q]).sum();
-                        let f = beta * sdot;
-                        for q in 0..n - j0 {
-                            self.hbuf[rb + q] -= f * self.dir[q];
-                        }
-                    }
-                    for row in 0..n {
-                        let sdot: f64 =
-                            (0..n - j0).map(|q| self.ymat[row + (j0 + q) * s] * self.dir[q]).sum();
-                        let f = beta * sdot;
-                        for q in 0..n - j0 {
-                            self.ymat[row + (j0 + q) * s] -= f * self.dir[q];
-                        }
-                    }
+                let v = &mut self.rv[j0 * s..j0 * s + n - j0];
+                for (q, vq) in v.iter_mut().enumerate() {
+                    *vq = self.h[t + (j0 + q) * rs];
                 }
-                // Exact zeros right of the pivot.
-                self.hbuf[base + j0] = alpha;
+                v[0] -= alpha;
+                let vtv: f64 = v.iter().map(|x| x * x).sum();
+                let beta = if vtv > 0.0 { 2.0 / vtv } else { 0.0 };
+                self.rbeta[j0] = beta;
+                reflect_rows(&mut self.h, rs, t + 1, tend, j0, n, v, beta, &mut self.wk);
+                self.h[t + j0 * rs] = alpha;
                 for q in j0 + 1..n {
-                    self.hbuf[base + q] = 0.0;
+                    self.h[t + q * rs] = 0.0;
                 }
                 r += 1;
             }
-            // Dependent rows: clear their free part, then rotate them against the rank rows
-            // (last column first) so that they vanish in this level's columns.
-            for t in r..m {
-                let base = (ls + t) * s;
-                for q in col + r..n {
-                    self.hbuf[base + q] = 0.0;
+            self.nref = col + r;
+            // Dependent rows: left Householder reflectors (last column first) clear their
+            // entries in this level's columns; each vector is kept in those entries.
+            let nt0 = ls + r;
+            for i in (0..r).rev() {
+                let c = col + i;
+                let ri = ls + i;
+                let sq: f64 = self.h[c * rs + nt0..c * rs + le].iter().map(|v| v * v).sum();
+                if sq == 0.0 {
+                    self.wbeta[c] = 0.0;
+                    continue;
                 }
-                for jj in (0..r).rev() {
-                    let cj = col + jj;
-                    let b = self.hbuf[base + cj];
-                    if b == 0.0 {
-                        continue;
-                    }
-                    let pa = (ls + jj) * s;
-                    let a = self.hbuf[pa + cj];
-                    let h = a.hypot(b);
-                    let (c, sn) = (a / h, b / h);
-                    for q in 0..=cj {
-                        let (u, w) = (self.hbuf[pa + q], self.hbuf[base + q]);
-                        self.hbuf[pa + q] = c * u + sn * w;
-                        self.hbuf[base + q] = -sn * u + c * w;
-                    }
-                    self.hbuf[base + cj] = 0.0;
-                    let (u, w) = (self.ebuf[ls + jj], self.ebuf[ls + t]);
-                    self.ebuf[ls + jj] = c * u + sn * w;
-                    self.ebuf[ls + t] = -sn * u + c * w;
-                    for o in 0..m {
-                        let (u, w) = (self.qbuf[qoff + jj * m + o], self.qbuf[qoff + t * m + o]);
-                        self.qbuf[qoff + jj * m + o] = c * u + sn * w;
-                        self.qbuf[qoff + t * m + o] = -sn * u + c * w;
-                    }
+                let x0 = self.h[ri + c * rs];
+                let nr = (x0 * x0 + sq).sqrt();
+                let alpha = if x0 >= 0.0 { -nr } else { nr };
+                let v0 = x0 - alpha;
+                let beta = 2.0 / (v0 * v0 + sq);
+                self.wv0[c] = v0;
+                self.wbeta[c] = beta;
+                let (head, tailh) = self.h.split_at_mut(c * rs);
+                let vn = &tailh[nt0..le];
+                for cc in cstart..c {
+                    let hc = &mut head[cc * rs..cc * rs + le];
+                    let d = v0 * hc[ri] + dot(vn, &hc[nt0..le]);
+                    let f = beta * d;
+                    hc[ri] -= f * v0;
+                    axpy(&mut hc[nt0..le], -f, vn);
                 }
+                self.h[ri + c * rs] = alpha;
             }
             self.rank[k] = r;
             col += r;
-            qoff += m * m;
         }
-        self.lstart[self.p] = na;
         self.coff[self.p] = col;
-        self.qstart[self.p] = qoff;
     }
 
-    /// Original row index of rotated row `t` when Q is still a permutation (during pivoting).
-    fn arow_original(&self, ls: usize, m: usize, t: usize, qoff: usize) -> usize {
-        let o = (0..m).find(|&o| self.qbuf[qoff + t * m + o] != 0.0).unwrap_or(t);
-        self.arow[ls + o]
-    }
-
-    fn swap_rows(&mut self, ls: usize, m: usize, qoff: usize, r1: usize, r2: usize) {
-        let s = self.cap.vars;
-        for c in 0..self.n {
-            self.hbuf.swap((ls + r1) * s + c, (ls + r2) * s + c);
+    /// `v ← W_k v` on level k's slots (the dependent-row reflectors in creation order).
+    fn apply_w(&self, k: usize, v: &mut [f64], transpose: bool) {
+        let rs = self.cap.rows;
+        let (ls, le, r, c0) = (self.lstart[k], self.lstart[k + 1], self.rank[k], self.coff[k]);
+        let nt0 = ls + r;
+        let step = |i: usize, v: &mut [f64]| {
+            let c = c0 + i;
+            let beta = self.wbeta[c];
+            if beta == 0.0 {
+                return;
+            }
+            let v0 = self.wv0[c];
+            let vn = &self.h[c * rs + nt0..c * rs + le];
+            let d = v0 * v[ls + i] + dot(vn, &v[nt0..le]);
+            let f = beta * d;
+            v[ls + i] -= f * v0;
+            axpy(&mut v[nt0..le], -f, vn);
+        };
+        if nt0 == le {
+            return;
         }
-        self.ebuf.swap(ls + r1, ls + r2);
-        for o in 0..m {
-            self.qbuf.swap(qoff + r1 * m + o, qoff + r2 * m + o);
+        if transpose {
+            (0..r).for_each(|i| step(i, v));
+        } else {
+            (0..r).rev().for_each(|i| step(i, v));
         }
     }
 
     /// x⁺ = Y y, y by forward substitution level by level (trailing block 0).
     fn primal(&mut self) {
-        let n = self.n;
-        let s = self.cap.vars;
+        let (n, s, rs) = (self.n, self.cap.vars, self.cap.rows);
         self.y[..n].fill(0.0);
         for k in 0..self.p {
-            let (ls, c0) = (self.lstart[k], self.coff[k]);
-            for i in 0..self.rank[k] {
-                let row = &self.hbuf[(ls + i) * s..(ls + i) * s + n];
-                let mut acc = self.ebuf[ls + i];
-                for c in 0..c0 + i {
-                    acc -= row[c] * self.y[c];
+            let (ls, le, r, c0) = (self.lstart[k], self.lstart[k + 1], self.rank[k], self.coff[k]);
+            if r == 0 {
+                continue;
+            }
+            for t in ls..le {
+                self.ev[t] = self.target[self.arow[t]];
+            }
+            let cstart = if self.block[k] {
+                // The M part as a vector: targets − A_k (Y y_<).
+                self.g[..n].copy_from_slice(&self.y[..n]);
+                apply_y(&self.rv, &self.rbeta, self.nref, s, n, &mut self.g[..n]);
+                for t in ls..le {
+                    let j = self.arow[t];
+                    self.ev[t] -= dot(&self.a[j * s..j * s + n], &self.g[..n]);
                 }
-                self.y[c0 + i] = acc / row[c0 + i];
+                c0
+            } else {
+                0
+            };
+            let mut ev = std::mem::take(&mut self.ev);
+            self.apply_w(k, &mut ev, false);
+            self.ev = ev;
+            for i in 0..r {
+                let mut acc = self.ev[ls + i];
+                for c in cstart..c0 {
+                    acc -= self.h[ls + i + c * rs] * self.y[c];
+                }
+                self.ev[ls + i] = acc;
+            }
+            let eta = self.damping_of(k);
+            if eta > 0.0 {
+                self.damped_solve(k, eta);
+            } else {
+                for i in 0..r {
+                    let mut acc = self.ev[ls + i];
+                    for c in c0..c0 + i {
+                        acc -= self.h[ls + i + c * rs] * self.y[c];
+                    }
+                    self.y[c0 + i] = acc / self.h[ls + i + (c0 + i) * rs];
+                }
             }
         }
-        let used = self.coff[self.p];
-        for r in 0..n {
-            let mut acc = 0.0;
-            for c in 0..used {
-                acc += self.ymat[r + c * s] * self.y[c];
+        self.xp[..n].copy_from_slice(&self.y[..n]);
+        apply_y(&self.rv, &self.rbeta, self.nref, s, n, &mut self.xp[..n]);
+    }
+
+    /// Level k's own coordinates by damped least squares: min ‖L z − b‖² + η²‖z‖², b in
+    /// `ev` (rank slots), by Givens rotations of `[L; ηI]` to a triangle.
+    fn damped_solve(&mut self, k: usize, eta: f64) {
+        let (s, rs) = (self.cap.vars, self.cap.rows);
+        let (ls, r, c0) = (self.lstart[k], self.rank[k], self.coff[k]);
+        // T = L (row-major r×r in `sq`), b in `mu`.
+        for i in 0..r {
+            for jj in 0..r {
+                self.sq[i * s + jj] = if jj <= i { self.h[ls + i + (c0 + jj) * rs] } else { 0.0 };
             }
-            self.xp[r] = acc;
+            self.mu[i] = self.ev[ls + i];
+        }
+        for jj in (0..r).rev() {
+            // The damping row η e_jj, eliminated against rows jj, jj−1, …, 0.
+            self.tmp[..r].fill(0.0);
+            self.tmp[jj] = eta;
+            let mut rhs = 0.0;
+            for i in (0..=jj).rev() {
+                let (a, b) = (self.sq[i * s + i], self.tmp[i]);
+                if b == 0.0 {
+                    continue;
+                }
+                let hh = a.hypot(b);
+                let (cs, sn) = (a / hh, b / hh);
+                for q in 0..=i {
+                    let (u, w) = (self.sq[i * s + q], self.tmp[q]);
+                    self.sq[i * s + q] = cs * u + sn * w;
+                    self.tmp[q] = -sn * u + cs * w;
+                }
+                let u = self.mu[i];
+                self.mu[i] = cs * u + sn * rhs;
+                rhs = -sn * u + cs * rhs;
+            }
+        }
+        for i in 0..r {
+            let mut acc = self.mu[i];
+            for q in 0..i {
+                acc -= self.sq[i * s + q] * self.y[c0 + q];
+            }
+            self.y[c0 + i] = acc / self.sq[i * s + i];
         }
     }
 
     /// Multipliers of every active row of levels < k for objective k (k = p: the minimum
-    /// norm), into `lam` (by active-row position), and for k < p level k's residuals into
-    /// `res`. Returns the gradient scale for the tolerances.
+    /// norm), into `lam` (by slot), and for k < p level k's residuals into `res`. Returns the
+    /// gradient scale for the tolerances.
     fn multipliers(&mut self, k: usize) -> f64 {
-        let n = self.n;
-        let s = self.cap.vars;
+        let (n, s, rs) = (self.n, self.cap.vars, self.cap.rows);
         self.rho[..n].fill(0.0);
         if k < self.p {
-            let (ls, le) = (self.lstart[k], self.lstart[k + 1]);
-            // Rotated residuals of level k, then rho = Hᵀ res (only the higher columns matter).
-            for t in ls..le {
-                let row = &self.hbuf[t * s..t * s + n];
-                let mut v = -self.ebuf[t];
-                for c in 0..n {
-                    v += row[c] * self.y[c];
-                }
-                for c in 0..self.coff[k] {
-                    self.rho[c] += row[c] * v;
-                }
-            }
-            for t in ls..le {
+            // ρ = Yᵀ A_kᵀ (A_k x − e_k), kept on the higher levels' columns.
+            let mut worst = f64::NEG_INFINITY;
+            for t in self.lstart[k]..self.lstart[k + 1] {
                 let j = self.arow[t];
-                self.res[t] = self.dot_row(j, &self.x) - self.target[j];
+                let row = &self.a[j * s..j * s + n];
+                let v = dot(row, &self.x[..n]) - self.target[j];
+                self.res[t] = v;
+                axpy(&mut self.rho[..n], v, row);
+                worst = worst.max(v.abs() - self.tol_bound(j, self.target[j]));
             }
+            if worst <= 0.0 {
+                // Level k is met within tolerance: no gradient, every multiplier 0.
+                self.lam[..self.lstart[k]].fill(0.0);
+                return 1.0;
+            }
+            apply_yt(&self.rv, &self.rbeta, self.nref, s, n, &mut self.rho[..n]);
+            self.rho[self.coff[k]..n].fill(0.0);
         } else {
             let used = self.coff[self.p];
             self.rho[..used].copy_from_slice(&self.y[..used]);
         }
         let scale = 1.0 + self.rho[..n].iter().map(|v| v * v).sum::<f64>().sqrt();
         for i in (0..k.min(self.p)).rev() {
-            let (ls, m, r, c0, qo) = (
-                self.lstart[i],
-                self.lstart[i + 1] - self.lstart[i],
-                self.rank[i],
-                self.coff[i],
-                self.qstart[i],
-            );
-            // Lᵀ μ = rho[c0..c0+r] (L lower triangular: row a, column c0+b, b ≤ a).
+            let (ls, le, r, c0) = (self.lstart[i], self.lstart[i + 1], self.rank[i], self.coff[i]);
+            // Lᵀ μ = ρ[c0..c0+r] (L lower triangular).
             for a in (0..r).rev() {
                 let mut acc = self.rho[c0 + a];
                 for t in a + 1..r {
-                    acc -= self.hbuf[(ls + t) * s + c0 + a] * self.mu[t];
+                    acc -= self.h[ls + t + (c0 + a) * rs] * self.mu[t];
                 }
-                self.mu[a] = acc / self.hbuf[(ls + a) * s + c0 + a];
+                self.mu[a] = acc / self.h[ls + a + (c0 + a) * rs];
             }
-            for a in 0..r {
-                let f = self.mu[a];
+            // λ in slot order: Wᵀ [μ; 0].
+            self.lam[ls..ls + r].copy_from_slice(&self.mu[..r]);
+            self.lam[ls + r..le].fill(0.0);
+            let mut lam = std::mem::take(&mut self.lam);
+            self.apply_w(i, &mut lam, true);
+            self.lam = lam;
+            if c0 == 0 {
+                continue;
+            }
+            if self.block[i] {
+                // ρ_< −= (Yᵀ A_iᵀ λ)_<.
+                self.g[..n].fill(0.0);
+                for t in ls..le {
+                    let j = self.arow[t];
+                    axpy(&mut self.g[..n], self.lam[t], &self.a[j * s..j * s + n]);
+                }
+                apply_yt(&self.rv, &self.rbeta, self.nref, s, n, &mut self.g[..n]);
                 for c in 0..c0 {
-                    self.rho[c] -= f * self.hbuf[(ls + a) * s + c];
+                    self.rho[c] -= self.g[c];
                 }
-            }
-            // λ in the original row order: Qᵀ [μ; 0].
-            for o in 0..m {
-                let mut acc = 0.0;
+            } else {
                 for a in 0..r {
-                    acc += self.qbuf[qo + a * m + o] * self.mu[a];
+                    let f = self.mu[a];
+                    for c in 0..c0 {
+                        self.rho[c] -= f * self.h[ls + a + c * rs];
+                    }
                 }
-                self.lam[ls + o] = acc;
             }
         }
         scale
@@ -795,9 +984,16 @@ impl Hqp {
             }
         }
         if k < self.p {
+            let damped = self.damping_of(k) > 0.0;
             for t in self.lstart[k]..self.lstart[k + 1] {
                 let j = self.arow[t];
-                let v = self.dot_row(j, &self.x);
+                if damped {
+                    // A damped level's rows keep their targets (re-solving with shifted
+                    // targets would damp again).
+                    self.frozen[j] = true;
+                    continue;
+                }
+                let v = self.res[t] + self.target[j]; // a_j·x, from `multipliers(k)`
                 if self.state[j] == RowState::Equality
                     || (v - self.target[j]).abs() > self.tol_bound(j, self.target[j])
                 {
@@ -807,4 +1003,97 @@ impl Hqp {
             }
         }
     }
+}
+
+/// Column of the only non-zero coefficient of `a`, or `NONE`.
+fn unit_column(a: &[f64]) -> u32 {
+    let mut nz = a.iter().enumerate().filter(|(_, v)| **v != 0.0);
+    match (nz.next(), nz.next()) {
+        (Some((c, _)), None) => c as u32,
+        _ => NONE,
+    }
+}
+
+/// Σ aᵢbᵢ with four partial sums (lets the compiler vectorise).
+#[inline]
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
+    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    let mut acc = [0.0f64; 4];
+    for (x, y) in ca.zip(cb) {
+        for i in 0..4 {
+            acc[i] += x[i] * y[i];
+        }
+    }
+    let mut s = (acc[0] + acc[2]) + (acc[1] + acc[3]);
+    for (x, y) in ra.iter().zip(rb) {
+        s += x * y;
+    }
+    s
+}
+
+/// y += f·x.
+#[inline]
+fn axpy(y: &mut [f64], f: f64, x: &[f64]) {
+    for (yi, xi) in y.iter_mut().zip(x) {
+        *yi += f * xi;
+    }
+}
+
+/// Apply the reflector I − β v vᵀ (v on columns j0..n) from the right to rows t0..t1 of the
+/// column-major `h` (stride rs): w = R v, then R −= β w vᵀ, column by column.
+#[allow(clippy::too_many_arguments)]
+fn reflect_rows(
+    h: &mut [f64],
+    rs: usize,
+    t0: usize,
+    t1: usize,
+    j0: usize,
+    n: usize,
+    v: &[f64],
+    beta: f64,
+    w: &mut [f64],
+) {
+    if t1 <= t0 || beta == 0.0 {
+        return;
+    }
+    let len = t1 - t0;
+    let w = &mut w[..len];
+    w.fill(0.0);
+    for (q, &vq) in v[..n - j0].iter().enumerate() {
+        if vq != 0.0 {
+            axpy(w, vq, &h[(j0 + q) * rs + t0..(j0 + q) * rs + t1]);
+        }
+    }
+    for (q, &vq) in v[..n - j0].iter().enumerate() {
+        let f = beta * vq;
+        if f != 0.0 {
+            axpy(&mut h[(j0 + q) * rs + t0..(j0 + q) * rs + t1], -f, w);
+        }
+    }
+}
+
+/// z ← Y z with Y = H_0 H_1 … H_{count−1} (reflector c acts on entries c..n).
+fn apply_y(rv: &[f64], rbeta: &[f64], count: usize, s: usize, n: usize, z: &mut [f64]) {
+    for c in (0..count).rev() {
+        reflect_vec(&rv[c * s..c * s + n - c], rbeta[c], &mut z[c..n]);
+    }
+}
+
+/// z ← Yᵀ z.
+fn apply_yt(rv: &[f64], rbeta: &[f64], count: usize, s: usize, n: usize, z: &mut [f64]) {
+    for c in 0..count {
+        reflect_vec(&rv[c * s..c * s + n - c], rbeta[c], &mut z[c..n]);
+    }
+}
+
+#[inline]
+fn reflect_vec(v: &[f64], beta: f64, z: &mut [f64]) {
+    if beta == 0.0 {
+        return;
+    }
+    let f = beta * dot(v, z);
+    axpy(z, -f, v);
 }

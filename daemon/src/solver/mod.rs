@@ -21,13 +21,11 @@
 //! with a stage pointer that never moves back; a certified level's rows with a non-zero
 //! multiplier are frozen and its violated rows fixed at their achieved value.
 //!
-//! This version rebuilds the decomposition after every active-set change; the Givens-update
-//! version replaces `decompose` without changing the loop.
-//!
 //! # Allocation
 //! [`Hqp::new`] allocates for the capacity; filling rows and [`Hqp::solve`] allocate nothing.
 
 mod hcod;
+pub mod problems;
 
 pub use hcod::{Capacity, Hqp, RowState, Settings, SetupError, SolveStatus};
 

@@ -4,8 +4,8 @@ use super::*;
 
 fn solver(n: usize, levels: &[&[(&[f64], f64, f64)]]) -> Hqp {
     let rows: usize = levels.iter().map(|l| l.len()).sum();
-    let mut h = Hqp::new(Capacity { vars: n, levels: levels.len(), rows }, Settings::default())
-        .expect("new");
+    let mut h =
+        Hqp::new(Capacity { vars: n, levels: levels.len(), rows }, Settings::exact()).expect("new");
     let shape: Vec<usize> = levels.iter().map(|l| l.len()).collect();
     h.set_shape(n, &shape).expect("shape");
     let mut j = 0;
@@ -98,9 +98,8 @@ fn invalid_input_gives_a_status_and_a_zero_solution() {
         assert_eq!(h.solve(), SolveStatus::InvalidInput);
         assert_eq!(h.x(), &[0.0]);
     }
-    let mut h =
-        Hqp::new(Capacity { vars: 2, levels: 1, rows: 1 }, Settings::default()).expect("new");
+    let mut h = Hqp::new(Capacity { vars: 2, levels: 1, rows: 1 }, Settings::exact()).expect("new");
     assert!(h.set_shape(3, &[1]).is_err());
     assert!(h.set_shape(2, &[2]).is_err());
-    assert!(Hqp::new(Capacity { vars: 0, levels: 1, rows: 1 }, Settings::default()).is_err());
+    assert!(Hqp::new(Capacity { vars: 0, levels: 1, rows: 1 }, Settings::exact()).is_err());
 }
