@@ -109,6 +109,29 @@ pub enum RowState {
     Equality,
 }
 
+/// What the decomposition owes the active set.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Pending {
+    /// Up to date.
+    Nothing,
+    /// Only targets changed (a row changed side): the primal.
+    Primal,
+    /// One row added (true) or removed: an update.
+    One(usize, bool),
+    /// Several changes: a fresh decomposition.
+    Many,
+}
+
+impl Pending {
+    fn then(self, next: Pending) -> Pending {
+        match (self, next) {
+            (Pending::Nothing | Pending::Primal, n) => n,
+            (p, Pending::Nothing | Pending::Primal) => p,
+            _ => Pending::Many,
+        }
+    }
+}
+
 /// The solver. See the module docs.
 #[derive(Debug, Clone)]
 pub struct Hqp {
@@ -137,6 +160,8 @@ pub struct Hqp {
     arow: Vec<usize>,
     lstart: Vec<usize>,
     block: Vec<bool>,
+    /// First level in block form (p: none).
+    first_block: usize,
     rank: Vec<usize>,
     coff: Vec<usize>,
     h: Vec<f64>,
@@ -147,8 +172,14 @@ pub struct Hqp {
     rbeta: Vec<f64>,
     zbuf: Vec<f64>,
     nrm: Vec<f64>,
+    nrm0: Vec<f64>,
     wk: Vec<f64>,
     sq: Vec<f64>,
+    wsave: Vec<f64>,
+    /// Force a fresh decomposition after every change (for tests of the updates).
+    always_decompose: bool,
+    updates: usize,
+    pending: Pending,
     // Vectors.
     x: Vec<f64>,
     xp: Vec<f64>,
@@ -197,6 +228,7 @@ impl Hqp {
             arow: vec![0; nr],
             lstart: vec![0; nl + 1],
             block: vec![false; nl],
+            first_block: 0,
             rank: vec![0; nl],
             coff: vec![0; nl + 1],
             h: vec![0.0; nr * nv],
@@ -207,8 +239,13 @@ impl Hqp {
             rbeta: vec![0.0; nv],
             zbuf: vec![0.0; nv * nv],
             nrm: vec![0.0; nr],
+            nrm0: vec![0.0; nr],
             wk: vec![0.0; nr],
             sq: vec![0.0; nv * nv],
+            wsave: vec![0.0; nr * nv],
+            always_decompose: false,
+            updates: 0,
+            pending: Pending::Nothing,
             x: vec![0.0; nv],
             xp: vec![0.0; nv],
             y: vec![0.0; nv],
@@ -328,6 +365,18 @@ impl Hqp {
         self.changes
     }
 
+    /// Active-set changes of the last solve applied as updates (no fresh decomposition).
+    pub fn updates(&self) -> usize {
+        self.updates
+    }
+
+    /// Decompose afresh after every active-set change instead of updating (tests compare the
+    /// two; the results agree to rounding).
+    #[doc(hidden)]
+    pub fn set_always_decompose(&mut self, on: bool) {
+        self.always_decompose = on;
+    }
+
     /// Decompositions built in the last solve (one per active-set change that needed one).
     pub fn decompositions(&self) -> usize {
         self.decompositions
@@ -400,6 +449,7 @@ impl Hqp {
         self.iterations = 0;
         self.changes = 0;
         self.decompositions = 0;
+        self.updates = 0;
         self.last_removed = None;
         // Validate the input.
         let s = self.cap.vars;
@@ -444,8 +494,7 @@ impl Hqp {
         }
         self.decompose();
         self.primal();
-        // The decomposition is rebuilt only after an active-set change (`changes` moved).
-        let mut decomposed_at = self.changes;
+        self.pending = Pending::Nothing;
         self.x[..n].copy_from_slice(&self.xp[..n]);
         // Rows violated at the start point enter at once (then every inactive row is satisfied).
         for j in 0..rows {
@@ -462,10 +511,21 @@ impl Hqp {
         self.status = SolveStatus::MaxIterations;
         while self.iterations < self.settings.max_iterations {
             self.iterations += 1;
-            if self.changes != decomposed_at {
-                self.decompose();
-                self.primal();
-                decomposed_at = self.changes;
+            match std::mem::replace(&mut self.pending, Pending::Nothing) {
+                Pending::Nothing => {}
+                Pending::Primal => self.primal(),
+                Pending::One(j, added) => {
+                    if !self.always_decompose && self.update(j, added) {
+                        self.updates += 1;
+                    } else {
+                        self.decompose();
+                    }
+                    self.primal();
+                }
+                Pending::Many => {
+                    self.decompose();
+                    self.primal();
+                }
             }
             for i in 0..n {
                 self.dir[i] = self.xp[i] - self.x[i];
@@ -501,6 +561,9 @@ impl Hqp {
                     if self.state[j] != RowState::Inactive {
                         self.target[j] =
                             if self.state[j] == RowState::Lower { self.lo[j] } else { self.hi[j] };
+                        self.pending = self.pending.then(Pending::Primal);
+                    } else {
+                        self.pending = self.pending.then(Pending::One(j, false));
                     }
                     self.last_removed = Some(j);
                     self.changes += 1;
@@ -532,6 +595,7 @@ impl Hqp {
     }
 
     fn activate(&mut self, j: usize, side: RowState) {
+        self.pending = self.pending.then(Pending::One(j, true));
         self.state[j] = side;
         self.target[j] = if side == RowState::Lower { self.lo[j] } else { self.hi[j] };
         self.changes += 1;
@@ -607,37 +671,58 @@ impl Hqp {
         }
         self.lstart[self.p] = na;
         // Level 0 is always in row form (its basis is the identity).
-        let mut first_block = self.p;
+        self.first_block = self.p;
         for k in 1..self.p {
             if self.lstart[k + 1] > n {
-                first_block = k;
+                self.first_block = k;
                 break;
             }
         }
         for k in 0..self.p {
-            self.block[k] = k >= first_block;
+            self.block[k] = k >= self.first_block;
         }
-        let rend = self.lstart[first_block];
+        let rend = self.lstart[self.first_block];
         for t in 0..rend {
             let j = self.arow[t];
             for c in 0..n {
                 self.h[t + c * rs] = self.a[j * s + c];
             }
         }
-        let mut col = 0usize;
+        self.coff[0] = 0;
         self.nref = 0;
-        for k in 0..self.p {
+        self.factor_levels(0, 0);
+    }
+
+    /// The decomposition of levels k0.. from pivot step i0 of level k0 on, the rows of those
+    /// levels (row form) being in the basis of the first `coff[k0] + i0` reflectors.
+    fn factor_levels(&mut self, k0: usize, i0: usize) {
+        let (n, s, rs) = (self.n, self.cap.vars, self.cap.rows);
+        let rend = self.lstart[self.first_block];
+        let mut col = self.coff[k0];
+        for k in k0..self.p {
             self.coff[k] = col;
             let (ls, le) = (self.lstart[k], self.lstart[k + 1]);
             let m = le - ls;
             let block = self.block[k];
-            if block && m > 0 && col < n {
+            let r0 = if k == k0 { i0 } else { 0 };
+            if block && r0 == 0 && m > 0 && col < n {
                 // Z = Y[:, col..n], then the level's block A_k Z.
-                for c in col..n {
-                    let z = &mut self.zbuf[(c - col) * s..(c - col) * s + n];
+                let f = n - col;
+                for i in 0..f {
+                    let z = &mut self.zbuf[i * s..i * s + n];
                     z.fill(0.0);
-                    z[c] = 1.0;
-                    apply_y(&self.rv, &self.rbeta, self.nref, s, n, z);
+                    z[col + i] = 1.0;
+                }
+                // Reflectors last to first, each on all f columns (z_i is zero above row c).
+                for c in (0..self.nref).rev() {
+                    let beta = self.rbeta[c];
+                    if beta == 0.0 {
+                        continue;
+                    }
+                    let v = &self.rv[c * s..c * s + n - c];
+                    for i in 0..f {
+                        reflect_vec(v, beta, &mut self.zbuf[i * s + c..i * s + n]);
+                    }
                 }
                 for t in ls..le {
                     let j = self.arow[t];
@@ -658,34 +743,57 @@ impl Hqp {
             let cstart = if block { col } else { 0 };
             let tend = if block { le } else { rend };
             // Row-pivoted Householder on the free columns.
-            let mut r = 0usize;
-            while r < m && col + r < n {
-                let j0 = col + r;
+            let mut r = r0;
+            // Squared tail norms of the candidate rows, downdated after each step and
+            // recomputed when cancellation has eaten more than half the digits.
+            if r < m && col + r < n {
                 let nrm = &mut self.nrm[ls + r..le];
                 nrm.fill(0.0);
-                for c in j0..n {
+                for c in col + r..n {
                     let hc = &self.h[c * rs + ls + r..c * rs + le];
                     for (q, v) in nrm.iter_mut().zip(hc) {
                         *q += v * v;
                     }
                 }
+                self.nrm0[ls + r..le].copy_from_slice(&self.nrm[ls + r..le]);
+            }
+            while r < m && col + r < n {
+                let j0 = col + r;
+                for t in ls + r..le {
+                    if self.nrm[t] <= 1e-8 * self.nrm0[t] {
+                        let mut acc = 0.0;
+                        for c in j0..n {
+                            acc += self.h[t + c * rs] * self.h[t + c * rs];
+                        }
+                        self.nrm[t] = acc;
+                        self.nrm0[t] = acc;
+                    }
+                }
+                let nrm = &self.nrm[ls + r..le];
                 let (mut best, mut bn) = (ls + r, -1.0);
                 for (i, &v) in nrm.iter().enumerate() {
                     if v > bn {
                         (best, bn) = (ls + r + i, v);
                     }
                 }
-                let tail = bn.max(0.0).sqrt();
+                let t = ls + r;
+                // The pivot's tail norm exactly (downdating is only good for choosing).
+                let mut tail2 = 0.0;
+                for c in j0..n {
+                    tail2 += self.h[best + c * rs] * self.h[best + c * rs];
+                }
+                let tail = tail2.sqrt();
                 let own = self.row_norm[self.arow[best]];
                 if !(tail > self.settings.rank_tol * own) || tail == 0.0 {
                     break;
                 }
-                let t = ls + r;
                 if best != t {
                     for c in cstart..n {
                         self.h.swap(t + c * rs, best + c * rs);
                     }
                     self.arow.swap(t, best);
+                    self.nrm.swap(t, best);
+                    self.nrm0.swap(t, best);
                 }
                 let u0 = self.h[t + j0 * rs];
                 let alpha = if u0 >= 0.0 { -tail } else { tail };
@@ -702,42 +810,201 @@ impl Hqp {
                 for q in j0 + 1..n {
                     self.h[t + q * rs] = 0.0;
                 }
+                for u in t + 1..le {
+                    let e = self.h[u + j0 * rs];
+                    self.nrm[u] = (self.nrm[u] - e * e).max(0.0);
+                }
                 r += 1;
             }
             self.nref = col + r;
-            // Dependent rows: left Householder reflectors (last column first) clear their
-            // entries in this level's columns; each vector is kept in those entries.
-            let nt0 = ls + r;
-            for i in (0..r).rev() {
-                let c = col + i;
-                let ri = ls + i;
-                let sq: f64 = self.h[c * rs + nt0..c * rs + le].iter().map(|v| v * v).sum();
-                if sq == 0.0 {
-                    self.wbeta[c] = 0.0;
-                    continue;
-                }
-                let x0 = self.h[ri + c * rs];
-                let nr = (x0 * x0 + sq).sqrt();
-                let alpha = if x0 >= 0.0 { -nr } else { nr };
-                let v0 = x0 - alpha;
-                let beta = 2.0 / (v0 * v0 + sq);
-                self.wv0[c] = v0;
-                self.wbeta[c] = beta;
-                let (head, tailh) = self.h.split_at_mut(c * rs);
-                let vn = &tailh[nt0..le];
-                for cc in cstart..c {
-                    let hc = &mut head[cc * rs..cc * rs + le];
-                    let d = v0 * hc[ri] + dot(vn, &hc[nt0..le]);
-                    let f = beta * d;
-                    hc[ri] -= f * v0;
-                    axpy(&mut hc[nt0..le], -f, vn);
-                }
-                self.h[ri + c * rs] = alpha;
-            }
             self.rank[k] = r;
+            self.eliminate(k);
             col += r;
         }
         self.coff[self.p] = col;
+    }
+
+    /// Dependent rows of level k: left Householder reflectors (last column first) clear their
+    /// entries in the level's columns; each vector is kept in those entries (W_k).
+    fn eliminate(&mut self, k: usize) {
+        let rs = self.cap.rows;
+        let (ls, le, r, col) = (self.lstart[k], self.lstart[k + 1], self.rank[k], self.coff[k]);
+        let cstart = if self.block[k] { col } else { 0 };
+        let nt0 = ls + r;
+        for i in (0..r).rev() {
+            let c = col + i;
+            let ri = ls + i;
+            let sq: f64 = self.h[c * rs + nt0..c * rs + le].iter().map(|v| v * v).sum();
+            if sq == 0.0 {
+                self.wbeta[c] = 0.0;
+                continue;
+            }
+            let x0 = self.h[ri + c * rs];
+            let nr = (x0 * x0 + sq).sqrt();
+            let alpha = if x0 >= 0.0 { -nr } else { nr };
+            let v0 = x0 - alpha;
+            let beta = 2.0 / (v0 * v0 + sq);
+            self.wv0[c] = v0;
+            self.wbeta[c] = beta;
+            let (head, tailh) = self.h.split_at_mut(c * rs);
+            let vn = &tailh[nt0..le];
+            for cc in cstart..c {
+                let hc = &mut head[cc * rs..cc * rs + le];
+                let d = v0 * hc[ri] + dot(vn, &hc[nt0..le]);
+                let f = beta * d;
+                hc[ri] -= f * v0;
+                axpy(&mut hc[nt0..le], -f, vn);
+            }
+            self.h[ri + c * rs] = alpha;
+        }
+    }
+
+    /// Undo W_k on level k's rows (the inverse of [`Self::eliminate`]): rank and dependent
+    /// rows back to their state after the level's own Householder steps.
+    fn restore_w(&mut self, k: usize) {
+        let rs = self.cap.rows;
+        let (ls, le, r, col) = (self.lstart[k], self.lstart[k + 1], self.rank[k], self.coff[k]);
+        let nt0 = ls + r;
+        if r == 0 || nt0 == le {
+            return;
+        }
+        let mn = le - nt0;
+        for i in 0..r {
+            let c = col + i;
+            self.wsave[i * rs..i * rs + mn].copy_from_slice(&self.h[c * rs + nt0..c * rs + le]);
+            self.h[c * rs + nt0..c * rs + le].fill(0.0);
+        }
+        let cstart = if self.block[k] { col } else { 0 };
+        for cc in cstart..col + r {
+            let hc = &mut self.h[cc * rs..cc * rs + le];
+            for i in 0..r {
+                let beta = self.wbeta[col + i];
+                if beta == 0.0 {
+                    continue;
+                }
+                let v0 = self.wv0[col + i];
+                let vn = &self.wsave[i * rs..i * rs + mn];
+                let d = v0 * hc[ls + i] + dot(vn, &hc[nt0..le]);
+                let f = beta * d;
+                hc[ls + i] -= f * v0;
+                axpy(&mut hc[nt0..le], -f, vn);
+            }
+        }
+    }
+
+    /// Take the decomposition back to pivot step i of level k: every level below is undone
+    /// (row-form rows back in the basis of the first `coff[k] + i` reflectors, the reflectors
+    /// of the later columns dropped), level k's W and its steps from i on are undone.
+    fn rollback(&mut self, k: usize, i: usize) {
+        let (n, s, rs) = (self.n, self.cap.vars, self.cap.rows);
+        let rend = self.lstart[self.first_block];
+        for l in (k..self.p).rev() {
+            if self.block[l] {
+                continue; // recomputed from Z (a block level restarts at its step 0)
+            }
+            self.restore_w(l);
+            let first = if l == k { self.coff[l] + i } else { self.coff[l] };
+            let tend = if self.block[l] { self.lstart[l + 1] } else { rend };
+            for c in (first..self.coff[l] + self.rank[l]).rev() {
+                let t = self.lstart[l] + (c - self.coff[l]);
+                let v = &self.rv[c * s..c * s + n - c];
+                reflect_rows(&mut self.h, rs, t, tend, c, n, v, self.rbeta[c], &mut self.wk);
+            }
+        }
+        self.nref = self.coff[k] + i;
+    }
+
+    /// Make room for a row at slot q (every later slot moves down by one).
+    fn insert_slot(&mut self, k: usize, q: usize, j: usize) {
+        let (n, rs) = (self.n, self.cap.rows);
+        let na = self.lstart[self.p];
+        for c in 0..n {
+            self.h.copy_within(c * rs + q..c * rs + na, c * rs + q + 1);
+        }
+        self.arow.copy_within(q..na, q + 1);
+        self.arow[q] = j;
+        for l in k + 1..=self.p {
+            self.lstart[l] += 1;
+        }
+    }
+
+    /// Remove slot q (every later slot moves up by one).
+    fn delete_slot(&mut self, k: usize, q: usize) {
+        let (n, rs) = (self.n, self.cap.rows);
+        let na = self.lstart[self.p];
+        for c in 0..n {
+            self.h.copy_within(c * rs + q + 1..c * rs + na, c * rs + q);
+        }
+        self.arow.copy_within(q + 1..na, q);
+        for l in k + 1..=self.p {
+            self.lstart[l] -= 1;
+        }
+    }
+
+    /// Row j in the basis of the first `count` reflectors, into slot q of `h` (row form).
+    fn place_row(&mut self, j: usize, q: usize, count: usize) {
+        let (n, s, rs) = (self.n, self.cap.vars, self.cap.rows);
+        self.tmp[..n].copy_from_slice(&self.a[j * s..j * s + n]);
+        apply_yt(&self.rv, &self.rbeta, count, s, n, &mut self.tmp[..n]);
+        for c in 0..n {
+            self.h[q + c * rs] = self.tmp[c];
+        }
+    }
+
+    /// Update the decomposition for one active-set change (row j added to or removed from
+    /// its level) without refactoring the levels above it: a row that does not change the
+    /// level's rank only rebuilds that level's W; otherwise the level is taken back to the
+    /// changed pivot step and it and the levels below are factored again from there.
+    /// Returns false when the change cannot be applied (the caller decomposes afresh).
+    fn update(&mut self, j: usize, added: bool) -> bool {
+        let (n, s) = (self.n, self.cap.vars);
+        let k = self.level_start[1..=self.p].partition_point(|&e| e <= j);
+        if k >= self.p {
+            return false;
+        }
+        let (ls, le, r) = (self.lstart[k], self.lstart[k + 1], self.rank[k]);
+        let block = self.block[k];
+        if added {
+            let cnext = self.coff[k] + r;
+            // Its part outside the span of the active rows of levels ≤ k.
+            self.tmp[..n].copy_from_slice(&self.a[j * s..j * s + n]);
+            apply_yt(&self.rv, &self.rbeta, cnext, s, n, &mut self.tmp[..n]);
+            let tail = self.tmp[cnext..n].iter().map(|v| v * v).sum::<f64>().sqrt();
+            let dependent = !(tail > self.settings.rank_tol * self.row_norm[j]) || tail == 0.0;
+            if dependent {
+                self.restore_w(k);
+                self.insert_slot(k, le, j);
+                let rs = self.cap.rows;
+                let c0 = if block { self.coff[k] } else { 0 };
+                for c in c0..n {
+                    self.h[le + c * rs] = self.tmp[c];
+                }
+                self.eliminate(k);
+                return true;
+            }
+            let i = if block { 0 } else { r };
+            self.rollback(k, i);
+            self.insert_slot(k, le, j);
+            if !block {
+                self.place_row(j, le, self.coff[k] + i);
+            }
+            self.factor_levels(k, i);
+        } else {
+            let Some(q) = (ls..le).find(|&t| self.arow[t] == j) else {
+                return false;
+            };
+            if q >= ls + r {
+                self.restore_w(k);
+                self.delete_slot(k, q);
+                self.eliminate(k);
+                return true;
+            }
+            let i = if block { 0 } else { q - ls };
+            self.rollback(k, i);
+            self.delete_slot(k, q);
+            self.factor_levels(k, i);
+        }
+        true
     }
 
     /// `v ← W_k v` on level k's slots (the dependent-row reflectors in creation order).
@@ -795,12 +1062,11 @@ impl Hqp {
             let mut ev = std::mem::take(&mut self.ev);
             self.apply_w(k, &mut ev, false);
             self.ev = ev;
-            for i in 0..r {
-                let mut acc = self.ev[ls + i];
-                for c in cstart..c0 {
-                    acc -= self.h[ls + i + c * rs] * self.y[c];
+            for c in cstart..c0 {
+                let yc = self.y[c];
+                if yc != 0.0 {
+                    axpy(&mut self.ev[ls..ls + r], -yc, &self.h[c * rs + ls..c * rs + ls + r]);
                 }
-                self.ev[ls + i] = acc;
             }
             let eta = self.damping_of(k);
             if eta > 0.0 {
@@ -922,11 +1188,8 @@ impl Hqp {
                     self.rho[c] -= self.g[c];
                 }
             } else {
-                for a in 0..r {
-                    let f = self.mu[a];
-                    for c in 0..c0 {
-                        self.rho[c] -= f * self.h[ls + a + c * rs];
-                    }
+                for c in 0..c0 {
+                    self.rho[c] -= dot(&self.mu[..r], &self.h[c * rs + ls..c * rs + ls + r]);
                 }
             }
         }
@@ -1062,15 +1325,26 @@ fn reflect_rows(
     let len = t1 - t0;
     let w = &mut w[..len];
     w.fill(0.0);
-    for (q, &vq) in v[..n - j0].iter().enumerate() {
-        if vq != 0.0 {
-            axpy(w, vq, &h[(j0 + q) * rs + t0..(j0 + q) * rs + t1]);
+    let v = &v[..n - j0];
+    let col = |q: usize| (j0 + q) * rs + t0..(j0 + q) * rs + t1;
+    // w = R v, four columns per pass over w.
+    let mut q = 0;
+    while q + 4 <= v.len() {
+        let (c0, c1, c2, c3) = (&h[col(q)], &h[col(q + 1)], &h[col(q + 2)], &h[col(q + 3)]);
+        let (v0, v1, v2, v3) = (v[q], v[q + 1], v[q + 2], v[q + 3]);
+        for i in 0..len {
+            w[i] += v0 * c0[i] + v1 * c1[i] + v2 * c2[i] + v3 * c3[i];
         }
+        q += 4;
     }
-    for (q, &vq) in v[..n - j0].iter().enumerate() {
+    while q < v.len() {
+        axpy(w, v[q], &h[col(q)]);
+        q += 1;
+    }
+    for (q, &vq) in v.iter().enumerate() {
         let f = beta * vq;
         if f != 0.0 {
-            axpy(&mut h[(j0 + q) * rs + t0..(j0 + q) * rs + t1], -f, w);
+            axpy(&mut h[col(q)], -f, w);
         }
     }
 }

@@ -47,7 +47,7 @@ fn an_infeasible_level_keeps_its_least_violation_and_lower_levels_go_on() {
     assert_eq!(h.solve(), SolveStatus::Optimal);
     assert!(close(h.x(), &[1.5, -1.5]), "{:?}", h.x());
     assert!((h.violation(0) + 0.5).abs() < 1e-12 && (h.violation(1) - 0.5).abs() < 1e-12);
-    assert_eq!(h.slack_norm(1), 0.0);
+    assert!(h.slack_norm(1) < 1e-12);
 }
 
 #[test]
