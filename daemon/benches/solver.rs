@@ -74,8 +74,9 @@ fn solver_for(p: &Problem, settings: Settings) -> Hqp {
     h
 }
 
-fn static_cold(p: &Problem, name: &str) {
+fn static_cold(p: &Problem, name: &str, updates: bool) {
     let mut h = solver_for(p, Settings::exact());
+    h.set_always_decompose(!updates);
     let mut st = Stats::new();
     for i in 0..1050 {
         h.reset_active_set();
@@ -221,7 +222,10 @@ fn main() {
         let p0 = Problem::anchor(v);
         let name = |what: &str| format!("anchor {} {what}", v.name());
         if filter(&name("static cold")) {
-            static_cold(&p0, &name("static cold"));
+            static_cold(&p0, &name("static cold"), true);
+        }
+        if filter(&name("static cold, no updates")) {
+            static_cold(&p0, &name("static cold, no updates"), false);
         }
         if filter(&name("static warm")) {
             static_warm(&p0, &name("static warm"));
@@ -251,7 +255,7 @@ fn main() {
         }
         let name = format!("robot-like n={n} static cold");
         if filter(&name) {
-            static_cold(&Problem::robot_like(n, 7, 0), &name);
+            static_cold(&Problem::robot_like(n, 7, 0), &name, true);
         }
     }
     kernels(&filter);

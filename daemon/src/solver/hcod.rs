@@ -170,12 +170,19 @@ pub struct Hqp {
     nref: usize,
     rv: Vec<f64>,
     rbeta: Vec<f64>,
+    /// Relative size of pivot c: its tail norm over its row's norm (≥ `rank_tol`).
+    prel: Vec<f64>,
     zbuf: Vec<f64>,
     nrm: Vec<f64>,
     nrm0: Vec<f64>,
     wk: Vec<f64>,
     sq: Vec<f64>,
     wsave: Vec<f64>,
+    /// Per row: column of its only non-zero coefficient (`NONE` if several), valid when
+    /// `unit_gen` equals `generation` (one count per solve).
+    unit: Vec<u32>,
+    unit_gen: Vec<u64>,
+    generation: u64,
     /// Force a fresh decomposition after every change (for tests of the updates).
     always_decompose: bool,
     updates: usize,
@@ -237,12 +244,16 @@ impl Hqp {
             nref: 0,
             rv: vec![0.0; nv * nv],
             rbeta: vec![0.0; nv],
+            prel: vec![1.0; nv],
             zbuf: vec![0.0; nv * nv],
             nrm: vec![0.0; nr],
             nrm0: vec![0.0; nr],
             wk: vec![0.0; nr],
             sq: vec![0.0; nv * nv],
             wsave: vec![0.0; nr * nv],
+            unit: vec![NONE; nr],
+            unit_gen: vec![0; nr],
+            generation: 0,
             always_decompose: false,
             updates: 0,
             pending: Pending::Nothing,
@@ -448,6 +459,7 @@ impl Hqp {
         let rows = self.level_start[self.p];
         self.iterations = 0;
         self.changes = 0;
+        self.generation += 1;
         self.decompositions = 0;
         self.updates = 0;
         self.last_removed = None;
@@ -726,7 +738,11 @@ impl Hqp {
                 }
                 for t in ls..le {
                     let j = self.arow[t];
-                    let u = unit_column(&self.a[j * s..j * s + n]);
+                    if self.unit_gen[j] != self.generation {
+                        self.unit[j] = unit_column(&self.a[j * s..j * s + n]);
+                        self.unit_gen[j] = self.generation;
+                    }
+                    let u = self.unit[j];
                     if u != NONE {
                         let (i, av) = (u as usize, self.a[j * s + u as usize]);
                         for c in col..n {
@@ -787,6 +803,7 @@ impl Hqp {
                 if !(tail > self.settings.rank_tol * own) || tail == 0.0 {
                     break;
                 }
+                self.prel[j0] = tail / own;
                 if best != t {
                     for c in cstart..n {
                         self.h.swap(t + c * rs, best + c * rs);
@@ -1130,7 +1147,7 @@ impl Hqp {
 
     /// Multipliers of every active row of levels < k for objective k (k = p: the minimum
     /// norm), into `lam` (by slot), and for k < p level k's residuals into `res`. Returns the
-    /// gradient scale for the tolerances.
+    /// scale of the dual tolerances (gradient norm × noise amplification).
     fn multipliers(&mut self, k: usize) -> f64 {
         let (n, s, rs) = (self.n, self.cap.vars, self.cap.rows);
         self.rho[..n].fill(0.0);
@@ -1156,7 +1173,12 @@ impl Hqp {
             let used = self.coff[self.p];
             self.rho[..used].copy_from_slice(&self.y[..used]);
         }
-        let scale = 1.0 + self.rho[..n].iter().map(|v| v * v).sum::<f64>().sqrt();
+        // The tolerances scale with the gradient and with the amplification of rounding
+        // noise by the triangular solves: 1 / the smallest relative pivot (a pivot's tail
+        // norm over its row's norm) of the levels involved.
+        let cmax = self.coff[k.min(self.p)];
+        let amp = 1.0 / self.prel[..cmax].iter().fold(1.0f64, |m, &v| m.min(v));
+        let scale = (1.0 + self.rho[..n].iter().map(|v| v * v).sum::<f64>().sqrt()) * amp;
         for i in (0..k.min(self.p)).rev() {
             let (ls, le, r, c0) = (self.lstart[i], self.lstart[i + 1], self.rank[i], self.coff[i]);
             // Lᵀ μ = ρ[c0..c0+r] (L lower triangular).
@@ -1270,11 +1292,10 @@ impl Hqp {
 
 /// Column of the only non-zero coefficient of `a`, or `NONE`.
 fn unit_column(a: &[f64]) -> u32 {
-    let mut nz = a.iter().enumerate().filter(|(_, v)| **v != 0.0);
-    match (nz.next(), nz.next()) {
-        (Some((c, _)), None) => c as u32,
-        _ => NONE,
+    if a.iter().filter(|v| **v != 0.0).count() != 1 {
+        return NONE;
     }
+    a.iter().position(|v| *v != 0.0).map_or(NONE, |c| c as u32)
 }
 
 /// Σ aᵢbᵢ with four partial sums (lets the compiler vectorise).
