@@ -6,6 +6,7 @@
 use std::path::Path;
 
 use hik_daemon::solver::problems::{Problem, Variant};
+use hik_daemon::solver::{Hqp, Settings, SolveStatus};
 use serde_json::Value;
 
 fn nums(v: &Value) -> Vec<f64> {
@@ -159,6 +160,65 @@ fn tracking_sequences_warm_started() {
         let (n, skipped) = compare(&plain, &reference, true);
         eprintln!("{name}: {n} compared, {skipped} unverified references skipped");
         assert_eq!(n + skipped, 1000);
+    }
+}
+
+/// Every problem of the three sequences solved from an empty active set (soth's cold start
+/// cycles on 4 and 47 of them, among them conflict t = 386 and escale4 t = 85), through the
+/// library with the generator's data, against the references; and the same solves with a
+/// fresh decomposition after every change instead of the updates, which must agree.
+#[test]
+fn tracking_sequences_cold_started_including_the_soth_failures() {
+    let Some(shared) = hik_tests::shared_or_skip("tracking_sequences_cold_started") else {
+        return;
+    };
+    for v in Variant::ALL {
+        let name = match v {
+            Variant::Base => "anchor_tracking".to_string(),
+            _ => format!("anchor_tracking_{}", v.name()),
+        };
+        let text = unpack(&shared.join(format!("vectors/anchor/{name}.json.xz")));
+        let reference: Value = serde_json::from_slice(&text).expect("JSON");
+        let refs = reference["problems"].as_array().expect("problems");
+        let p0 = Problem::anchor(v);
+        let mut h = Hqp::new(p0.capacity(), Settings::exact()).expect("capacity");
+        let mut fresh = Hqp::new(p0.capacity(), Settings::exact()).expect("capacity");
+        fresh.set_always_decompose(true);
+        let mut compared = 0;
+        for (t, r) in refs.iter().enumerate() {
+            let p = p0.anchor_tracking(t);
+            p.load(&mut h).expect("shape");
+            h.reset_active_set();
+            assert_eq!(h.solve(), SolveStatus::Optimal, "{name} t = {t}");
+            p.load(&mut fresh).expect("shape");
+            fresh.reset_active_set();
+            assert_eq!(fresh.solve(), SolveStatus::Optimal, "{name} t = {t} (fresh)");
+            let xn = 1.0 + h.x().iter().map(|v| v * v).sum::<f64>().sqrt();
+            let du = h.x().iter().zip(fresh.x()).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+            assert!(du <= 1e-6 * xn, "{name} t = {t}: updates vs fresh |dx| {du:e}");
+            if r["verified"] == false {
+                continue;
+            }
+            compared += 1;
+            let sol = &r["solution"];
+            for (k, rl) in sol["levels"].as_array().expect("levels").iter().enumerate() {
+                let a = rl["slack_norm"].as_f64().expect("slack");
+                let b = h.slack_norm(k);
+                assert!(
+                    (a - b).abs() <= 1e-7 * (1.0 + a.abs()),
+                    "{name} t = {t} level {k}: {b} vs {a}"
+                );
+            }
+            let xr = nums(&sol["x"]);
+            let xn = xr.iter().map(|v| v * v).sum::<f64>().sqrt();
+            let dx = xr.iter().zip(h.x()).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+            assert!(dx <= 1e-6 * (1.0 + xn), "{name} t = {t}: |dx| {dx:e}");
+            if (v, t) == (Variant::Escale4, 85) {
+                // The regression case of NOTES §4.1: cascade residuals 0 / 0 / 8.8340.
+                assert!((h.slack_norm(3) - 8.8340).abs() < 1e-4, "{}", h.slack_norm(3));
+            }
+        }
+        eprintln!("{name}: 1000 cold solves optimal, {compared} compared");
     }
 }
 

@@ -24,9 +24,12 @@ pub struct Settings {
     pub rank_tol: f64,
     /// Feasibility tolerance of a bound, relative to `1 + |bound|` (and the row norm).
     pub feas_tol: f64,
-    /// A multiplier is wrong-signed beyond `dual_tol_wrong ·` the objective's gradient scale.
+    /// A multiplier is wrong-signed beyond `dual_tol_wrong ·` the objective's gradient scale
+    /// (times the noise amplification of the smallest relative pivot, and at least 1e-10 of
+    /// the largest multiplier).
     pub dual_tol_wrong: f64,
-    /// A multiplier counts as non-zero (its row is frozen) beyond `dual_tol_freeze ·` scale.
+    /// A multiplier counts as non-zero (its row is frozen) beyond `dual_tol_freeze ·` scale
+    /// (and at least 1e-9 of the largest multiplier).
     pub dual_tol_freeze: f64,
     /// Damping η of the last level (see [`Hqp::set_damping`]); 0 disables it. Damping keeps
     /// the lowest task (the posture) well-behaved near singular configurations at the cost
@@ -170,6 +173,8 @@ pub struct Hqp {
     nref: usize,
     rv: Vec<f64>,
     rbeta: Vec<f64>,
+    /// Largest |multiplier|·‖row‖ of the last `multipliers` call.
+    lmax: f64,
     /// Relative size of pivot c: its tail norm over its row's norm (≥ `rank_tol`).
     prel: Vec<f64>,
     zbuf: Vec<f64>,
@@ -245,6 +250,7 @@ impl Hqp {
             rv: vec![0.0; nv * nv],
             rbeta: vec![0.0; nv],
             prel: vec![1.0; nv],
+            lmax: 0.0,
             zbuf: vec![0.0; nv * nv],
             nrm: vec![0.0; nr],
             nrm0: vec![0.0; nr],
@@ -1165,6 +1171,7 @@ impl Hqp {
             if worst <= 0.0 {
                 // Level k is met within tolerance: no gradient, every multiplier 0.
                 self.lam[..self.lstart[k]].fill(0.0);
+                self.lmax = 0.0;
                 return 1.0;
             }
             apply_yt(&self.rv, &self.rbeta, self.nref, s, n, &mut self.rho[..n]);
@@ -1215,6 +1222,12 @@ impl Hqp {
                 }
             }
         }
+        // Rounding noise in the multipliers grows with the largest of them: a relative floor
+        // keeps a noise-sized multiplier from freezing a row (or from removing one).
+        let cmax_l = self.lstart[k.min(self.p)];
+        self.lmax = (0..cmax_l)
+            .map(|t| (self.lam[t] * self.row_norm[self.arow[t]]).abs())
+            .fold(0.0, f64::max);
         scale
     }
 
@@ -1232,7 +1245,7 @@ impl Hqp {
                 continue;
             }
             let l = self.lam[t] * self.row_norm[j];
-            let tol = self.settings.dual_tol_wrong * scale;
+            let tol = (self.settings.dual_tol_wrong * scale).max(1e-10 * self.lmax);
             match self.state[j] {
                 RowState::Lower if l < -tol => consider(j, -l / scale),
                 RowState::Upper if l > tol => consider(j, l / scale),
@@ -1264,7 +1277,8 @@ impl Hqp {
     fn freeze(&mut self, k: usize, scale: f64) {
         for t in 0..self.lstart[k.min(self.p)] {
             let j = self.arow[t];
-            if (self.lam[t] * self.row_norm[j]).abs() > self.settings.dual_tol_freeze * scale {
+            let tol = (self.settings.dual_tol_freeze * scale).max(1e-9 * self.lmax);
+            if (self.lam[t] * self.row_norm[j]).abs() > tol {
                 self.frozen[j] = true;
             }
         }
