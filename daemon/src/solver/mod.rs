@@ -11,15 +11,41 @@
 //!
 //! # The method
 //! The active rows (equalities, and inequalities at one side) of all levels, in priority
-//! order, are decomposed as `A = Q H Yᵀ` with one orthogonal Y for all levels and a per-level
-//! orthogonal Q: level k's rows of H are `r_k` rank rows `[M_k L_k 0]` (L_k lower triangular)
-//! and `m_k − r_k` rows `[N_k 0 0]` that depend on higher levels. Rank decisions compare a
-//! row's remaining norm with its own norm (relative, never one coefficient). The primal is a
-//! forward substitution in `y = Yᵀx` (trailing block 0: the minimum norm), the multipliers of
-//! each objective a back substitution. One loop steps toward the primal of the current active
-//! set, adds the first blocking row of any level, and otherwise certifies objectives in order
-//! with a stage pointer that never moves back; a certified level's rows with a non-zero
-//! multiplier are frozen and its violated rows fixed at their achieved value.
+//! order, are decomposed as `A = W H Yᵀ` with one orthogonal Y for all levels and a per-level
+//! orthogonal W: level k's rows of H are `r_k` rank rows `[M_k L_k 0]` (L_k lower triangular)
+//! and `m_k − r_k` rows `[N_k 0 0]` that depend on higher levels. Y is the product of the
+//! Householder reflectors of a row-pivoted LQ of each level's free block (stored as vectors,
+//! applied to vectors in O(n²)); W is a set of left reflectors that clear the dependent rows.
+//! Rank decisions compare a row's remaining norm with its own norm (relative, never one
+//! coefficient). The primal is a forward substitution in `y = Yᵀx` (trailing block 0: the
+//! minimum norm), the multipliers of each objective a back substitution.
+//!
+//! One loop steps toward the primal of the current active set, adds the first blocking row
+//! of any level, and otherwise certifies objectives in order with a stage pointer that never
+//! moves back; a certified level's rows with a non-zero multiplier are frozen and its violated
+//! rows fixed at their achieved value. Anti-cycling: a just-removed row is not re-added by a
+//! zero step; wrong-signed and non-zero multipliers have separate tolerances, scaled by the
+//! gradient, by the noise amplification of the smallest relative pivot and by the largest
+//! multiplier; an iteration cap returns the last iterate with [`SolveStatus::MaxIterations`].
+//!
+//! # Storage and updates
+//! Levels whose active rows fit in the variables (cumulated ≤ n) keep their rows in Y
+//! coordinates, column-major, and every reflector is applied to them as it is made. A level
+//! past that (typically an n-row posture) is in "block form": only its own block
+//! `A_k Y[:, c_k..]` is formed, from an explicit basis of the remaining freedom, and its M part
+//! is used as vectors; this saves most of the work for a posture level.
+//!
+//! A solve starts from the previous active set (warm) and decomposes once. Each later change
+//! is an update: a row that does not raise its level's rank only rebuilds that level's W;
+//! otherwise the decomposition is rolled back to the changed pivot step (the reflectors of the
+//! later columns undone on the rows below) and refactored from there, so the levels above the
+//! change are untouched. A side switch only recomputes the primal.
+//!
+//! # Damping
+//! A level may be damped ([`Hqp::set_damping`]; by default the last level, with
+//! [`Settings::last_level_damping`]): its own coordinates solve a damped least-squares problem,
+//! which keeps the posture bounded near singularities. Higher levels are never affected.
+//! [`Settings::exact`] turns it off (the oracle's semantics).
 //!
 //! # Allocation
 //! [`Hqp::new`] allocates for the capacity; filling rows and [`Hqp::solve`] allocate nothing.
