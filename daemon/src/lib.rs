@@ -7,17 +7,18 @@
 //! | module | what |
 //! |---|---|
 //! | [`model`] | URDF reading, the flat kinematic tree, forward kinematics, point Jacobians |
+//! | [`collision`] | capsules, exact signed distances, obstacles, the self-collision matrix, velocity-damper rows |
 //! | [`setup`] | start-up: configuration + URDF → resolved configuration and model |
 //! | [`solver`] | the HCOD hierarchical least-squares solver (equalities and inequalities at every level) |
 //!
-//! Later modules plug into the same types: `collision` (capsule distances, damper rows),
-//! `tasks` and `control` (the cycle). The runtime
+//! Later modules plug into the same types: `tasks` and `control` (the cycle). The runtime
 //! shell (shared-memory channels, real-time thread, timing) lives in the binary.
 //!
 //! Conventions: SI units and radians; frames are named in the docs of every type (world-from-
 //! link poses, world-axis Jacobians). Set-up allocates; per-cycle calls never do.
 #![deny(unsafe_code)]
 
+pub mod collision;
 pub mod model;
 pub mod offline;
 pub mod setup;

@@ -39,6 +39,12 @@ enum Command {
         /// The input file.
         file: PathBuf,
     },
+    /// Signed distance, witness points and normal of every capsule pair of an
+    /// `oracle.capsules.v1` file, printed as `hik.capsules.result.v1` JSON.
+    Capsules {
+        /// The input file.
+        file: PathBuf,
+    },
     /// List the embedded robots.
     Robots,
 }
@@ -80,6 +86,13 @@ fn main() -> ExitCode {
             Ok(v) => print_json(&v),
             Err(e) => {
                 eprintln!("hikd solve-hqp: {e}");
+                ExitCode::FAILURE
+            }
+        },
+        Command::Capsules { file } => match hik_daemon::offline::capsules::run(&file) {
+            Ok(v) => print_json(&v),
+            Err(e) => {
+                eprintln!("hikd capsules: {e}");
                 ExitCode::FAILURE
             }
         },

@@ -7,7 +7,7 @@ use std::time::Instant;
 
 use serde_json::{Value, json};
 
-use super::OfflineError;
+use super::{OfflineError, input_err as err};
 use crate::solver::{Capacity, Hqp, RowState, Settings};
 
 /// Input schema.
@@ -29,10 +29,6 @@ struct Problem {
     id: Value,
     n: usize,
     levels: Vec<Level>,
-}
-
-fn err(file: &str, key: impl Into<String>, reason: impl Into<String>) -> OfflineError {
-    OfflineError::Input { file: file.to_owned(), key: key.into(), reason: reason.into() }
 }
 
 fn rows(file: &str, v: &Value, key: &str, n: usize) -> Result<Vec<Vec<f64>>, OfflineError> {

@@ -1,8 +1,18 @@
 //! Off-line commands of `hikd` as library functions (JSON in, JSON out), so that the binary
 //! stays thin and tests can drive the same code. Cold paths: they allocate freely.
 
+pub mod capsules;
 pub mod hqp;
 pub mod kinematics;
+
+/// An [`OfflineError::Input`] for `file` at JSON path `key`.
+pub(crate) fn input_err(
+    file: &str,
+    key: impl Into<String>,
+    reason: impl Into<String>,
+) -> OfflineError {
+    OfflineError::Input { file: file.to_owned(), key: key.into(), reason: reason.into() }
+}
 
 /// Why an off-line command failed.
 #[derive(Debug, thiserror::Error)]
