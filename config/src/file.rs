@@ -43,11 +43,17 @@ pub struct ConfigFile {
     pub rate_hz: f64,
     /// The robot model.
     pub robot: RobotSection,
+    /// Collision avoidance (see [`crate::collision`]).
+    pub collision: crate::collision::CollisionSection,
 }
 
 impl Default for ConfigFile {
     fn default() -> Self {
-        Self { rate_hz: DEFAULT_RATE_HZ, robot: RobotSection::default() }
+        Self {
+            rate_hz: DEFAULT_RATE_HZ,
+            robot: RobotSection::default(),
+            collision: crate::collision::CollisionSection::default(),
+        }
     }
 }
 

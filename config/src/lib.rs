@@ -18,6 +18,7 @@
 #![forbid(unsafe_code)]
 
 pub mod builtin;
+pub mod collision;
 pub mod error;
 pub mod facts;
 pub mod file;
@@ -26,6 +27,7 @@ pub mod resolved;
 
 use std::path::{Path, PathBuf};
 
+pub use collision::{CollisionExclusion, CollisionMatrixFile};
 pub use error::{ConfigError, ConfigErrorKind, ConfigErrors};
 pub use facts::RobotFacts;
 pub use file::ConfigFile;

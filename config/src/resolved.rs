@@ -115,4 +115,6 @@ pub struct ResolvedConfig {
     pub period_s: f64,
     /// The robot.
     pub robot: ResolvedRobot,
+    /// Collision avoidance.
+    pub collision: crate::collision::ResolvedCollision,
 }

@@ -5,8 +5,16 @@
 //! cycle; obstacles are given in the world frame. Distances \[m\], velocities \[m/s\].
 
 mod capsule;
+mod damper;
+pub mod matrix;
+mod model;
+mod obstacle;
+pub mod setup;
 
 pub use capsule::{Capsule, Proximity, SegmentPoints, capsule_distance, segment_points};
+pub use damper::DamperParams;
+pub use model::{Body, CollisionCounts, CollisionModel, ObstacleError, PairStatus, SelfPair};
+pub use obstacle::{Obstacle, Shape, obstacle_distance};
 
 #[cfg(test)]
 mod tests;

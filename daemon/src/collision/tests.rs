@@ -106,3 +106,187 @@ fn crossing_segments_keep_the_normal_with_a_hint() {
     let p = capsule_distance(&c1, &c2, None);
     assert!((p.distance + 0.01).abs() < 1e-12 && p.normal.z < 0.0);
 }
+
+mod rows {
+    use hik_config::ConfigSource;
+
+    use crate::collision::setup;
+    use crate::collision::*;
+    use crate::solver::problems::SplitMix64;
+
+    fn loaded() -> crate::setup::LoadedRobot {
+        crate::setup::load(&ConfigSource::parse("builtin:reem-like")).expect("builtin")
+    }
+
+    fn random_q(kin: &crate::model::Kinematics, r: &mut SplitMix64) -> Vec<f64> {
+        kin.limits().iter().map(|l| r.uniform(l.lower.max(-3.0), l.upper.min(3.0))).collect()
+    }
+
+    /// Every self pair (influence distance 10 m: all active), its row against a central
+    /// difference of its distance along a random q̇.
+    #[test]
+    fn damper_rows_match_finite_differences_of_the_distance() {
+        let robot = loaded();
+        let mut kin = robot.kinematics.clone();
+        let wide = DamperParams { influence_distance: 10.0, ..DamperParams::default() };
+        let mut pairs = setup::self_pairs(&robot, None).expect("pairs");
+        for p in &mut pairs {
+            p.params = wide;
+        }
+        let np = pairs.len();
+        assert!(np > 20, "{np} pairs");
+        let mut m = CollisionModel::new(setup::bodies(&robot), pairs, 0, wide, np);
+        let nv = kin.nv();
+        let (mut rows, mut lo, mut hi) = (vec![0.0; np * nv], vec![0.0; np], vec![0.0; np]);
+        let mut r = SplitMix64::new(21);
+        let mut checked = 0;
+        for _ in 0..40 {
+            let q = random_q(&kin, &mut r);
+            let qd: Vec<f64> = (0..nv).map(|_| r.uniform(-1.0, 1.0)).collect();
+            kin.update(&q);
+            let counts = m.update(&kin);
+            assert_eq!(counts.rows as usize, np);
+            m.write_rows(&kin, &mut rows, &mut lo, &mut hi);
+            let h = 1e-6;
+            let dist_at = |kin: &mut crate::model::Kinematics, sign: f64, i: usize| {
+                let qq: Vec<f64> = q.iter().zip(&qd).map(|(a, b)| a + sign * h * b).collect();
+                kin.update(&qq);
+                let p = &m.pairs()[i];
+                let (b1, b2) =
+                    (&m.bodies()[usize::from(p.first)], &m.bodies()[usize::from(p.second)]);
+                let c1 = b1.local.transformed(kin.link_pose(b1.link));
+                let c2 = b2.local.transformed(kin.link_pose(b2.link));
+                capsule_distance(&c1, &c2, None).distance
+            };
+            for i in 0..np {
+                let st = *m.pair_status(i);
+                let slot = usize::from(st.slot.expect("slot"));
+                if !st.proximity.normal_measured || st.distance < -0.05 {
+                    continue;
+                }
+                let fd = (dist_at(&mut kin, 1.0, i) - dist_at(&mut kin, -1.0, i)) / (2.0 * h);
+                let row = &rows[slot * nv..(slot + 1) * nv];
+                let an: f64 = row.iter().zip(&qd).map(|(a, b)| a * b).sum();
+                let scale = 1.0 + row.iter().map(|v| v.abs()).sum::<f64>();
+                assert!((fd - an).abs() < 1e-6 * scale, "pair {i}: row·q̇ {an} vs FD {fd}");
+                assert_eq!(lo[slot], st.lower);
+                assert_eq!(hi[slot], f64::INFINITY);
+                checked += 1;
+            }
+        }
+        assert!(checked > 500, "{checked} rows checked");
+    }
+
+    #[test]
+    fn the_bound_follows_the_damper_and_obstacles_feed_forward() {
+        let p = DamperParams::default();
+        // At d_i the allowed approach is ξ, at d_s zero, below d_s a capped separation.
+        assert!((p.lower_bound(p.influence_distance) + p.approach_speed).abs() < 1e-15);
+        assert!(p.lower_bound(p.safety_distance).abs() < 1e-15);
+        assert!(p.lower_bound(-1.0) == p.max_separation_speed);
+        assert!(p.is_active(0.09, false) && !p.is_active(0.105, false) && p.is_active(0.105, true));
+        assert!(!p.is_active(0.111, true));
+        // An obstacle approaching a resting robot body: the bound rises by its speed along n.
+        let robot = loaded();
+        let mut kin = robot.kinematics.clone();
+        kin.update(&vec![0.0; kin.nq()]);
+        let bodies = setup::bodies(&robot);
+        let head = bodies.iter().position(|b| b.name == "head").expect("head");
+        let mut m = CollisionModel::new(bodies, Vec::new(), 1, p, 4);
+        m.update(&kin);
+        let c = *m.world_capsule(head);
+        let centre = (c.a + c.b) * 0.5 + nalgebra::Vector3::new(0.0, 0.0, c.radius + 0.2 + 0.08);
+        let mut o = Obstacle::fixed(
+            Shape::Sphere { radius: 0.2 },
+            nalgebra::IsometryMatrix3::translation(centre.x, centre.y, centre.z),
+        );
+        m.set_obstacles(&[o]).expect("obstacle");
+        m.update(&kin);
+        let rest = m.obstacle_status(head, 0).lower;
+        o.linear_velocity = nalgebra::Vector3::new(0.0, 0.0, -0.3); // towards the head
+        m.set_obstacles(&[o]).expect("obstacle");
+        m.update(&kin);
+        let moving = m.obstacle_status(head, 0);
+        assert!(moving.active && moving.slot.is_some());
+        assert!(
+            (moving.lower - (rest + 0.3 * moving.proximity.normal.z.abs())).abs() < 1e-9,
+            "{} vs {rest}",
+            moving.lower
+        );
+        // Bad obstacles are refused without touching the model.
+        o.linear_velocity.x = f64::NAN;
+        assert_eq!(m.set_obstacles(&[o]), Err(ObstacleError::Invalid));
+        assert_eq!(m.set_obstacles(&[o, o]), Err(ObstacleError::TooMany));
+    }
+
+    #[test]
+    fn slots_go_to_the_nearest_pairs_and_stay() {
+        let robot = loaded();
+        let mut kin = robot.kinematics.clone();
+        let wide = DamperParams { influence_distance: 10.0, ..DamperParams::default() };
+        let mut pairs = setup::self_pairs(&robot, None).expect("pairs");
+        for p in &mut pairs {
+            p.params = wide;
+        }
+        let np = pairs.len();
+        let mut m = CollisionModel::new(setup::bodies(&robot), pairs, 0, wide, 5);
+        kin.update(&vec![0.0; kin.nq()]);
+        let c = m.update(&kin);
+        assert_eq!((c.active as usize, c.rows, c.dropped as usize), (np, 5, np - 5));
+        let mut d: Vec<f64> = (0..np).map(|i| m.pair_status(i).distance).collect();
+        d.sort_by(f64::total_cmp);
+        let held: Vec<usize> = (0..np).filter(|&i| m.pair_status(i).slot.is_some()).collect();
+        for &i in &held {
+            assert!(m.pair_status(i).distance <= d[4]);
+        }
+        let slots: Vec<_> = held.iter().map(|&i| m.pair_status(i).slot).collect();
+        m.update(&kin);
+        let again: Vec<_> = held.iter().map(|&i| m.pair_status(i).slot).collect();
+        assert_eq!(slots, again, "slots moved without a change");
+    }
+}
+
+#[test]
+fn capsule_box_distance_matches_dense_sampling() {
+    use nalgebra::{IsometryMatrix3, Rotation3, Translation3};
+    let mut r = SplitMix64::new(31);
+    // Signed distance of a point (world) to the box, independently: via the box frame.
+    let sd_point = |p: &Vector3<f64>, pose: &IsometryMatrix3<f64>, h: &Vector3<f64>| {
+        let l = pose.inverse().transform_point(&(*p).into()).coords;
+        let q = l.abs() - h;
+        let outside = Vector3::new(q.x.max(0.0), q.y.max(0.0), q.z.max(0.0)).norm();
+        outside + q.max().min(0.0)
+    };
+    for case in 0..200 {
+        let rot = Rotation3::from_euler_angles(
+            r.uniform(-3.0, 3.0),
+            r.uniform(-1.5, 1.5),
+            r.uniform(-3.0, 3.0),
+        );
+        let pose = IsometryMatrix3::from_parts(
+            Translation3::new(r.uniform(-0.5, 0.5), r.uniform(-0.5, 0.5), r.uniform(-0.5, 0.5)),
+            rot,
+        );
+        let h = Vector3::new(r.uniform(0.05, 0.4), r.uniform(0.05, 0.4), r.uniform(0.05, 0.4));
+        let c = Capsule::new(rand_v(&mut r, 1.0), rand_v(&mut r, 1.0), r.uniform(0.0, 0.1));
+        let o = Obstacle::fixed(Shape::Box { half_extents: h }, pose);
+        let p = obstacle_distance(&c, &o, None);
+        let mut best = f64::INFINITY;
+        for i in 0..=4000 {
+            let x = c.a + (c.b - c.a) * (i as f64 / 4000.0);
+            best = best.min(sd_point(&x, &pose, &h) - c.radius);
+        }
+        assert!(p.distance <= best + 1e-12, "case {case}: {} > sampled {best}", p.distance);
+        assert!(best - p.distance < 1e-3, "case {case}: {} far below {best}", p.distance);
+        assert!(
+            ((p.witness2 - p.witness1) - p.normal * p.distance).norm() < 1e-9,
+            "case {case}: witnesses"
+        );
+        assert!((p.normal.norm() - 1.0).abs() < 1e-12);
+        // The witness on the box lies on its surface.
+        assert!(
+            sd_point(&p.witness2, &pose, &h).abs() < 1e-12,
+            "case {case}: box witness off the surface"
+        );
+    }
+}

@@ -475,6 +475,27 @@ impl Kinematics {
         });
     }
 
+    /// `row += scale · nᵀ J_lin(link, p)`: the rate of `n · p` along q̇ for the point `p`
+    /// (world coordinates \[m\], fixed in `link`) and the world direction `n`. One entry
+    /// per velocity column (length [`Self::nv`]); the building block of collision rows.
+    ///
+    /// # Panics
+    /// If `row.len() != nv`.
+    #[track_caller]
+    pub fn add_directional_row(
+        &self,
+        link: LinkId,
+        p: &Vector3<f64>,
+        n: &Vector3<f64>,
+        scale: f64,
+        row: &mut [f64],
+    ) {
+        assert_eq!(row.len(), self.nv(), "row must hold nv entries");
+        self.for_each_column(link, p, |c, v| {
+            row[c] += scale * (n.x * v[0] + n.y * v[1] + n.z * v[2]);
+        });
+    }
+
     /// Calls `f(column, [lin; ang])` for every non-zero column contribution.
     #[inline(always)]
     fn for_each_column(&self, link: LinkId, p: &Vector3<f64>, mut f: impl FnMut(usize, &[f64; 6])) {

@@ -1,0 +1,223 @@
+//! The `[collision]` section and the collision-matrix file.
+//!
+//! ```toml
+//! [collision]
+//! safety-distance = 0.03        # d_s [m]: rows hold every pair at or above it
+//! influence-distance = 0.10     # d_i [m]: pairs closer than this get a row
+//! approach-speed = 1.0          # ξ [m/s]: approach speed allowed at d_i
+//! max-separation-speed = 0.5    # cap on the separation demanded below d_s [m/s]
+//! hysteresis = 0.01             # a row switches off above d_i + this [m]
+//! max-rows = 32                 # damper rows per cycle (preallocated)
+//! max-obstacles = 8             # external obstacles at once (preallocated)
+//! matrix = "robot.collision.toml"   # exclusions written by `hikd collision-matrix`
+//!                                   # (relative to this file; default: only adjacent
+//!                                   # links are excluded)
+//!
+//! [[collision.override]]        # other distances for the pairs between two link groups
+//! links1 = ["arm_left_7_link", "arm_left_5_link"]
+//! links2 = ["torso_2_link"]
+//! safety-distance = 0.05
+//!
+//! [collision.obstacles]         # the damper of robot–obstacle pairs (default: as above)
+//! safety-distance = 0.10
+//! influence-distance = 0.30
+//! ```
+
+use serde::{Deserialize, Serialize};
+
+/// `[collision]`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(default, deny_unknown_fields, rename_all = "kebab-case")]
+#[non_exhaustive]
+pub struct CollisionSection {
+    /// Safety distance d_s \[m\]. Default 0.03 (the 2014 value).
+    pub safety_distance: f64,
+    /// Influence distance d_i \[m\]. Default 0.10 (the 2014 value).
+    pub influence_distance: f64,
+    /// ξ \[m/s\]: the approach speed allowed at d_i. Default 1.0.
+    pub approach_speed: f64,
+    /// Cap on the separation speed demanded below d_s \[m/s\]. Default 0.5.
+    pub max_separation_speed: f64,
+    /// Switch-off margin above d_i \[m\]. Default 0.01.
+    pub hysteresis: f64,
+    /// Damper rows per cycle. Default 32.
+    pub max_rows: usize,
+    /// Obstacles at once. Default 8.
+    pub max_obstacles: usize,
+    /// The collision-matrix file (see [`CollisionMatrixFile`]), relative to the config file.
+    pub matrix: Option<String>,
+    /// Per-group distances.
+    #[serde(rename = "override")]
+    pub overrides: Vec<PairOverride>,
+    /// The damper of robot–obstacle pairs.
+    pub obstacles: DamperOverride,
+}
+
+impl Default for CollisionSection {
+    fn default() -> Self {
+        Self {
+            safety_distance: 0.03,
+            influence_distance: 0.10,
+            approach_speed: 1.0,
+            max_separation_speed: 0.5,
+            hysteresis: 0.01,
+            max_rows: 32,
+            max_obstacles: 8,
+            matrix: None,
+            overrides: Vec::new(),
+            obstacles: DamperOverride::default(),
+        }
+    }
+}
+
+/// Damper values that replace the section's defaults where given.
+#[derive(Debug, Clone, Default, PartialEq, Deserialize)]
+#[serde(default, deny_unknown_fields, rename_all = "kebab-case")]
+#[non_exhaustive]
+pub struct DamperOverride {
+    /// d_s \[m\].
+    pub safety_distance: Option<f64>,
+    /// d_i \[m\].
+    pub influence_distance: Option<f64>,
+    /// ξ \[m/s\].
+    pub approach_speed: Option<f64>,
+}
+
+/// `[[collision.override]]`: the pairs with one link in `links1` and the other in `links2`.
+#[derive(Debug, Clone, Default, PartialEq, Deserialize)]
+#[serde(default, deny_unknown_fields, rename_all = "kebab-case")]
+#[non_exhaustive]
+pub struct PairOverride {
+    /// First group of link names.
+    pub links1: Vec<String>,
+    /// Second group of link names.
+    pub links2: Vec<String>,
+    /// d_s \[m\].
+    pub safety_distance: Option<f64>,
+    /// d_i \[m\].
+    pub influence_distance: Option<f64>,
+    /// ξ \[m/s\].
+    pub approach_speed: Option<f64>,
+}
+
+/// Resolved damper values (SI units, checked: 0 ≤ d_s < d_i, ξ > 0).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DamperValues {
+    /// d_s \[m\].
+    pub safety_distance: f64,
+    /// d_i \[m\].
+    pub influence_distance: f64,
+    /// ξ \[m/s\].
+    pub approach_speed: f64,
+    /// Separation-speed cap \[m/s\].
+    pub max_separation_speed: f64,
+    /// Hysteresis \[m\].
+    pub hysteresis: f64,
+}
+
+/// A resolved per-group override (link indices into [`crate::RobotFacts::links`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ResolvedOverride {
+    /// First group.
+    pub links1: Vec<usize>,
+    /// Second group.
+    pub links2: Vec<usize>,
+    /// The values for those pairs.
+    pub values: DamperValues,
+}
+
+/// The resolved `[collision]` section.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ResolvedCollision {
+    /// Self-collision pairs' damper.
+    pub defaults: DamperValues,
+    /// Robot–obstacle pairs' damper.
+    pub obstacles: DamperValues,
+    /// Per-group overrides, later ones winning.
+    pub overrides: Vec<ResolvedOverride>,
+    /// Damper rows per cycle.
+    pub max_rows: usize,
+    /// Obstacles at once.
+    pub max_obstacles: usize,
+    /// The matrix file as written in the config (relative to it), if any.
+    pub matrix: Option<String>,
+}
+
+impl ResolvedCollision {
+    /// The damper of the pair of links `a`, `b` (indices into the facts' links).
+    pub fn values_for(&self, a: usize, b: usize) -> DamperValues {
+        let mut v = self.defaults;
+        for o in &self.overrides {
+            let hit = (o.links1.contains(&a) && o.links2.contains(&b))
+                || (o.links1.contains(&b) && o.links2.contains(&a));
+            if hit {
+                v = o.values;
+            }
+        }
+        v
+    }
+}
+
+/// The collision-matrix file: the link pairs excluded from self-collision rows, each with a
+/// reason (`adjacent`, `srdf: …`, `default`, `always`, `never`, or anything a user writes).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub struct CollisionMatrixFile {
+    /// The robot it was made for (informative).
+    #[serde(default)]
+    pub robot: String,
+    /// Random configurations used (informative).
+    #[serde(default)]
+    pub samples: usize,
+    /// Seed (informative).
+    #[serde(default)]
+    pub seed: u64,
+    /// Excluded pairs.
+    #[serde(default)]
+    pub exclude: Vec<CollisionExclusion>,
+}
+
+/// One excluded pair.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CollisionExclusion {
+    /// A link name.
+    pub link1: String,
+    /// The other link name.
+    pub link2: String,
+    /// Why.
+    pub reason: String,
+}
+
+impl CollisionMatrixFile {
+    /// The file as TOML text, with a comment header.
+    pub fn to_toml(&self) -> String {
+        let body = toml::to_string(self).unwrap_or_default();
+        format!(
+            "# hik collision matrix: link pairs without self-collision rows, each with its reason.\n\
+             # Written by `hikd collision-matrix`; edit freely (a reason is informative).\n{body}"
+        )
+    }
+
+    /// Read a matrix file's text; errors name the file, the key path and the line.
+    ///
+    /// # Errors
+    /// Syntax or schema errors.
+    pub fn from_toml(text: &str, file: &str) -> Result<Self, crate::ConfigError> {
+        let de = toml::Deserializer::parse(text).map_err(|e| {
+            crate::ConfigError::new(
+                file,
+                "$",
+                crate::ConfigErrorKind::Syntax(e.message().to_owned()),
+            )
+        })?;
+        serde_path_to_error::deserialize(de).map_err(|e| {
+            let key = e.path().to_string();
+            crate::ConfigError::new(
+                file,
+                key,
+                crate::ConfigErrorKind::Syntax(e.inner().message().to_owned()),
+            )
+        })
+    }
+}

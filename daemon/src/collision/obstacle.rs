@@ -1,0 +1,177 @@
+//! External obstacles in the world frame: spheres, capsules and boxes, each with a velocity.
+//!
+//! Sphere and capsule obstacles use the exact capsule distance. A box uses an exact
+//! point–box signed distance minimised along the robot capsule's segment (a convex function of
+//! the segment parameter, minimised by golden-section search to rounding): about 0.3 µs, exact,
+//! against parry's GJK at 1.4 µs with a 1.3e-5 m tolerance (NOTES.md §6.3), so parry is not
+//! needed for these shapes.
+
+use nalgebra::{IsometryMatrix3, Vector3};
+
+use super::capsule::{Capsule, Proximity, capsule_distance};
+
+/// Shape of an obstacle, in its own frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Shape {
+    /// A sphere about the frame origin.
+    Sphere {
+        /// Radius \[m\].
+        radius: f64,
+    },
+    /// A capsule along the frame's z axis, centred on the origin.
+    Capsule {
+        /// Half the segment length \[m\].
+        half_length: f64,
+        /// Radius \[m\].
+        radius: f64,
+    },
+    /// A box centred on the origin, aligned with the frame's axes.
+    Box {
+        /// Half extents along x, y, z \[m\].
+        half_extents: Vector3<f64>,
+    },
+}
+
+/// An obstacle: shape, pose and velocity, all in the world frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Obstacle {
+    /// The shape in the obstacle frame.
+    pub shape: Shape,
+    /// World-from-obstacle pose.
+    pub pose: IsometryMatrix3<f64>,
+    /// Velocity of the obstacle frame's origin, world axes \[m/s\].
+    pub linear_velocity: Vector3<f64>,
+    /// Angular velocity, world axes \[rad/s\].
+    pub angular_velocity: Vector3<f64>,
+}
+
+impl Obstacle {
+    /// A resting obstacle.
+    pub fn fixed(shape: Shape, pose: IsometryMatrix3<f64>) -> Self {
+        Self { shape, pose, linear_velocity: Vector3::zeros(), angular_velocity: Vector3::zeros() }
+    }
+
+    /// Velocity of the obstacle's material point at world position `p` \[m/s\].
+    pub fn velocity_at(&self, p: &Vector3<f64>) -> Vector3<f64> {
+        self.linear_velocity + self.angular_velocity.cross(&(p - self.pose.translation.vector))
+    }
+
+    /// True when every number is finite and every size is non-negative (finite radii and
+    /// extents).
+    pub fn is_valid(&self) -> bool {
+        let finite = |v: &Vector3<f64>| v.iter().all(|x| x.is_finite());
+        let shape_ok = match self.shape {
+            Shape::Sphere { radius } => radius.is_finite() && radius >= 0.0,
+            Shape::Capsule { half_length, radius } => {
+                half_length.is_finite() && half_length >= 0.0 && radius.is_finite() && radius >= 0.0
+            }
+            Shape::Box { half_extents } => finite(&half_extents) && half_extents.min() >= 0.0,
+        };
+        shape_ok
+            && finite(&self.pose.translation.vector)
+            && self.pose.rotation.matrix().iter().all(|x| x.is_finite())
+            && finite(&self.linear_velocity)
+            && finite(&self.angular_velocity)
+    }
+}
+
+/// Signed distance from a robot capsule (world frame; body 1) to an obstacle (body 2).
+/// Same conventions as [`capsule_distance`]: the normal points from the capsule to the
+/// obstacle and `hint` (the pair's last normal) keeps it on one side through a crossing.
+pub fn obstacle_distance(c: &Capsule, o: &Obstacle, hint: Option<&Vector3<f64>>) -> Proximity {
+    match o.shape {
+        Shape::Sphere { radius } => {
+            capsule_distance(c, &Capsule::sphere(o.pose.translation.vector, radius), hint)
+        }
+        Shape::Capsule { half_length, radius } => {
+            let axis = o.pose.rotation.matrix().column(2) * half_length;
+            let m = o.pose.translation.vector;
+            capsule_distance(c, &Capsule::new(m - axis, m + axis, radius), hint)
+        }
+        Shape::Box { half_extents } => capsule_box(c, &o.pose, &half_extents, hint),
+    }
+}
+
+/// Signed distance of point `p` (box frame) to the box of half extents `h`, with the
+/// closest surface point and the outward direction there (the direction of growing distance).
+fn point_box(p: &Vector3<f64>, h: &Vector3<f64>) -> (f64, Vector3<f64>, Vector3<f64>) {
+    let q = p.abs() - h;
+    if q.max() > 0.0 {
+        let c = Vector3::new(p.x.clamp(-h.x, h.x), p.y.clamp(-h.y, h.y), p.z.clamp(-h.z, h.z));
+        let d = (p - c).norm();
+        let out = if d > 0.0 { (p - c) / d } else { Vector3::zeros() };
+        (d, c, out)
+    } else {
+        // Inside: the nearest face.
+        let i = q.imax();
+        let sign = if p[i] >= 0.0 { 1.0 } else { -1.0 };
+        let mut c = *p;
+        c[i] = sign * h[i];
+        let mut out = Vector3::zeros();
+        out[i] = sign;
+        (q[i], c, out)
+    }
+}
+
+fn capsule_box(
+    cap: &Capsule,
+    pose: &IsometryMatrix3<f64>,
+    h: &Vector3<f64>,
+    hint: Option<&Vector3<f64>>,
+) -> Proximity {
+    let inv = pose.inverse();
+    let a = inv.transform_point(&cap.a.into()).coords;
+    let b = inv.transform_point(&cap.b.into()).coords;
+    let f = |t: f64| point_box(&(a + (b - a) * t), h).0;
+    // Golden-section search of the convex sd(p(t)) on [0, 1].
+    let g = 0.5 * (5f64.sqrt() - 1.0);
+    let (mut lo, mut hi) = (0.0f64, 1.0f64);
+    let (mut x1, mut x2) = (hi - g * (hi - lo), lo + g * (hi - lo));
+    let (mut f1, mut f2) = (f(x1), f(x2));
+    for _ in 0..80 {
+        if f1 <= f2 {
+            hi = x2;
+            (x2, f2) = (x1, f1);
+            x1 = hi - g * (hi - lo);
+            f1 = f(x1);
+        } else {
+            lo = x1;
+            (x1, f1) = (x2, f2);
+            x2 = lo + g * (hi - lo);
+            f2 = f(x2);
+        }
+    }
+    let mut t = 0.5 * (lo + hi);
+    for end in [0.0, 1.0] {
+        if f(end) <= f(t) {
+            t = end;
+        }
+    }
+    let p = a + (b - a) * t;
+    let (sd, c, out) = point_box(&p, h);
+    let rot = pose.rotation.matrix();
+    // Normal from the capsule to the box: against the box's outward direction at p.
+    let mut n = -(rot * out);
+    let measured = n.norm_squared() > 0.5;
+    if !measured {
+        // p on the surface exactly: the face normal of the nearest face, or the hint.
+        n = hint.copied().unwrap_or_else(|| {
+            let q = p.abs() - h;
+            let i = q.imax();
+            let mut e = Vector3::zeros();
+            e[i] = if p[i] >= 0.0 { -1.0 } else { 1.0 };
+            rot * e
+        });
+    }
+    let pw = pose.transform_point(&p.into()).coords;
+    let cw = pose.transform_point(&c.into()).coords;
+    Proximity {
+        distance: sd - cap.radius,
+        witness1: pw + n * cap.radius,
+        witness2: cw,
+        normal: n,
+        p1: pw,
+        p2: cw,
+        normal_measured: measured,
+    }
+}
