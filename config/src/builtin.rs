@@ -12,6 +12,15 @@ pub struct BuiltinRobot {
     pub urdf: &'static str,
     /// The default configuration (TOML), whose `robot.urdf` is `builtin:NAME`.
     pub config: &'static str,
+    /// Files the configuration names by relative path (e.g. its collision matrix).
+    pub files: &'static [(&'static str, &'static str)],
+}
+
+impl BuiltinRobot {
+    /// The embedded file the configuration calls `name`.
+    pub fn file(&self, name: &str) -> Option<&'static str> {
+        self.files.iter().find(|(n, _)| *n == name).map(|(_, t)| *t)
+    }
 }
 
 /// The embedded robots; the first is the default robot.
@@ -21,12 +30,14 @@ pub static ROBOTS: &[BuiltinRobot] = &[
         description: "humanoid upper body, 18 DoF: 2 torso, 2 head, two 7-DoF arms (1.7 m service-robot class)",
         urdf: include_str!("../robots/reem-like.urdf"),
         config: include_str!("../robots/reem-like.toml"),
+        files: &[("reem-like.collision.toml", include_str!("../robots/reem-like.collision.toml"))],
     },
     BuiltinRobot {
         name: "arm7",
         description: "a 7-DoF arm on a fixed base, capsules from its URDF cylinders",
         urdf: include_str!("../robots/arm7.urdf"),
         config: include_str!("../robots/arm7.toml"),
+        files: &[],
     },
 ];
 

@@ -164,5 +164,38 @@ pub fn urdf_ref(file: &ConfigFile, source: &ConfigSource) -> Result<UrdfRef, Con
     }
 }
 
+/// Read a file that a configuration names by a relative path (`key` says where), from the
+/// embedded robot's files for `builtin:NAME`, else relative to the configuration file.
+/// Returns the text and how errors should name the file.
+///
+/// # Errors
+/// A missing or unreadable file, reported at `key` of the configuration.
+pub fn read_named_file(
+    source: &ConfigSource,
+    key: &str,
+    rel: &str,
+) -> Result<(String, String), ConfigError> {
+    let name = source.display_name();
+    match source {
+        ConfigSource::Builtin(n) => {
+            let b = builtin::find(n).ok_or_else(|| unknown_builtin(&name, key, n))?;
+            b.file(rel).map(|t| (t.to_owned(), format!("{name}/{rel}"))).ok_or_else(|| {
+                ConfigError::new(
+                    &name,
+                    key,
+                    ConfigErrorKind::Io(format!("no embedded file \"{rel}\"")),
+                )
+            })
+        }
+        ConfigSource::File(_) => {
+            let p = Path::new(rel);
+            let p = if p.is_absolute() { p.to_path_buf() } else { source.base_dir().join(p) };
+            std::fs::read_to_string(&p).map(|t| (t, p.display().to_string())).map_err(|e| {
+                ConfigError::new(&name, key, ConfigErrorKind::Io(format!("{}: {e}", p.display())))
+            })
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests;

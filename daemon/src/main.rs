@@ -45,6 +45,26 @@ enum Command {
         /// The input file.
         file: PathBuf,
     },
+    /// Generate the self-collision matrix of a robot configuration: the link pairs excluded
+    /// from damper rows (adjacent, listed in an SRDF, in collision at the default pose, always
+    /// or never in collision over random configurations), each with its reason.
+    CollisionMatrix {
+        /// The configuration (`builtin:NAME` or a TOML file); its capsules are used.
+        #[arg(long, default_value = "builtin:reem-like")]
+        robot: String,
+        /// An SRDF whose `<disable_collisions>` pairs are excluded too.
+        #[arg(long)]
+        srdf: Option<PathBuf>,
+        /// Random configurations within the joint limits.
+        #[arg(long, default_value_t = 10_000)]
+        samples: usize,
+        /// Seed of the random configurations.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Write the matrix file here (TOML, for `collision.matrix`); default: standard output.
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// List the embedded robots.
     Robots,
 }
@@ -96,6 +116,9 @@ fn main() -> ExitCode {
                 ExitCode::FAILURE
             }
         },
+        Command::CollisionMatrix { robot, srdf, samples, seed, out } => {
+            collision_matrix(&robot, srdf.as_deref(), samples, seed, out.as_deref())
+        }
         Command::Robots => {
             for r in hik_config::builtin::ROBOTS {
                 println!("builtin:{:<12} {}", r.name, r.description);
@@ -117,4 +140,68 @@ fn print_json(v: &serde_json::Value) -> ExitCode {
             ExitCode::FAILURE
         }
     }
+}
+
+fn collision_matrix(
+    robot: &str,
+    srdf: Option<&std::path::Path>,
+    samples: usize,
+    seed: u64,
+    out: Option<&std::path::Path>,
+) -> ExitCode {
+    use hik_daemon::collision::matrix::{MatrixOptions, generate};
+    let loaded = match hik_daemon::setup::load(&ConfigSource::parse(robot)) {
+        Ok(l) => l,
+        Err(e) => {
+            eprintln!("hikd collision-matrix: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
+    let srdf = match srdf {
+        None => None,
+        Some(p) => match std::fs::read_to_string(p) {
+            Ok(t) => Some((t, p.display().to_string())),
+            Err(e) => {
+                eprintln!("hikd collision-matrix: {}: cannot read: {e}", p.display());
+                return ExitCode::FAILURE;
+            }
+        },
+    };
+    let report = match generate(&loaded, &MatrixOptions { samples, seed, srdf }) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("hikd collision-matrix: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
+    let text = report.file.to_toml();
+    match out {
+        Some(p) => {
+            if let Err(e) = std::fs::write(p, &text) {
+                eprintln!("hikd collision-matrix: {}: cannot write: {e}", p.display());
+                return ExitCode::FAILURE;
+            }
+        }
+        None => print!("{text}"),
+    }
+    eprintln!(
+        "{}: {} links with capsules, {} pairs, {} excluded, {} with rows ({samples} samples, seed {seed})",
+        loaded.source_name,
+        report.links,
+        report.candidate_pairs,
+        report.candidate_pairs - report.enabled_pairs,
+        report.enabled_pairs
+    );
+    for (reason, n) in &report.excluded {
+        eprintln!("  {reason:<10} {n}");
+    }
+    if !report.srdf_unknown.is_empty() {
+        eprintln!(
+            "  SRDF entries naming links the model lacks, skipped: {} (e.g. {} – {})",
+            report.srdf_unknown.len(),
+            report.srdf_unknown[0].0,
+            report.srdf_unknown[0].1
+        );
+    }
+    ExitCode::SUCCESS
 }

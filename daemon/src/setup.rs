@@ -20,6 +20,9 @@ pub struct LoadedRobot {
     pub config: ResolvedConfig,
     /// The kinematic model.
     pub kinematics: Kinematics,
+    /// The collision matrix named by `collision.matrix`, with its file name, checked against
+    /// the model's links.
+    pub collision_matrix: Option<(hik_config::CollisionMatrixFile, String)>,
 }
 
 /// Load and resolve a configuration (`builtin:NAME` or a TOML file) and its URDF.
@@ -48,7 +51,30 @@ pub fn load(source: &ConfigSource) -> Result<LoadedRobot, ConfigErrors> {
     };
     let config = hik_config::resolve(&file, &name, &description.facts())?;
     let kinematics = Kinematics::new(&description, &ModelSpec::from_resolved(&config.robot));
-    Ok(LoadedRobot { source_name: name, file, description, config, kinematics })
+    let collision_matrix = match &config.collision.matrix {
+        None => None,
+        Some(rel) => {
+            let (text, mfile) = hik_config::read_named_file(source, "collision.matrix", rel)?;
+            let m = hik_config::CollisionMatrixFile::from_toml(&text, &mfile)?;
+            let mut errors = Vec::new();
+            for (i, e) in m.exclude.iter().enumerate() {
+                for (k, l) in [("link1", &e.link1), ("link2", &e.link2)] {
+                    if description.link_index(l).is_none() {
+                        errors.push(ConfigError::new(
+                            &mfile,
+                            format!("exclude[{i}].{k}"),
+                            ConfigErrorKind::UnknownLink { name: l.clone() },
+                        ));
+                    }
+                }
+            }
+            if !errors.is_empty() {
+                return Err(ConfigErrors(errors));
+            }
+            Some((m, mfile))
+        }
+    };
+    Ok(LoadedRobot { source_name: name, file, description, config, kinematics, collision_matrix })
 }
 
 impl LoadedRobot {
@@ -146,6 +172,53 @@ impl LoadedRobot {
                 "  {:<20} link {:<20} a {:?} b {:?} r {} m  ({src})",
                 cap.name, d.links[cap.link].name, cap.a, cap.b, cap.radius
             );
+        }
+        let col = &c.collision;
+        let v = &col.defaults;
+        let _ = writeln!(
+            s,
+            "collision: d_s {} m, d_i {} m, approach speed {} m/s (λ = {:.1} 1/s), separation cap {} m/s, \
+             hysteresis {} m; {} rows, {} obstacles at most",
+            v.safety_distance,
+            v.influence_distance,
+            v.approach_speed,
+            v.approach_speed / (v.influence_distance - v.safety_distance),
+            v.max_separation_speed,
+            v.hysteresis,
+            col.max_rows,
+            col.max_obstacles
+        );
+        let o = &col.obstacles;
+        let _ = writeln!(
+            s,
+            "  obstacles: d_s {} m, d_i {} m, approach speed {} m/s; {} group override(s)",
+            o.safety_distance,
+            o.influence_distance,
+            o.approach_speed,
+            col.overrides.len()
+        );
+        match (
+            &self.collision_matrix,
+            crate::collision::setup::self_pairs(
+                self,
+                self.collision_matrix.as_ref().map(|(m, f)| (m, f.as_str())),
+            ),
+        ) {
+            (m, Ok(pairs)) => {
+                let _ = writeln!(
+                    s,
+                    "  self-collision pairs with rows: {} ({})",
+                    pairs.len(),
+                    match m {
+                        Some((m, f)) =>
+                            format!("matrix {f}: {} excluded link pairs", m.exclude.len()),
+                        None => "no matrix: only adjacent links excluded".to_owned(),
+                    }
+                );
+            }
+            (_, Err(e)) => {
+                let _ = writeln!(s, "  self-collision pairs: {e}");
+            }
         }
         s
     }

@@ -110,15 +110,14 @@ pub fn self_pairs(
     Ok(pairs)
 }
 
-/// The whole model: bodies, pairs, obstacle capacity and row slots from the configuration.
+/// The whole model: bodies, pairs (minus the configured matrix's exclusions), obstacle
+/// capacity and row slots from the configuration.
 ///
 /// # Errors
 /// [`CollisionSetupError`].
-pub fn model(
-    robot: &LoadedRobot,
-    matrix: Option<(&CollisionMatrixFile, &str)>,
-) -> Result<CollisionModel, CollisionSetupError> {
+pub fn model(robot: &LoadedRobot) -> Result<CollisionModel, CollisionSetupError> {
     let c = &robot.config.collision;
+    let matrix = robot.collision_matrix.as_ref().map(|(m, f)| (m, f.as_str()));
     Ok(CollisionModel::new(
         bodies(robot),
         self_pairs(robot, matrix)?,
