@@ -65,6 +65,26 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+    /// Fit one capsule per link (two for `--split` links) to a URDF's collision geometry
+    /// (STL meshes, boxes, cylinders, spheres) and write them as `[[robot.capsules]]` entries.
+    FitCapsules {
+        /// The URDF.
+        urdf: PathBuf,
+        /// Output file (default: standard output).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Cover this link with two capsules (repeatable).
+        #[arg(long)]
+        split: Vec<String>,
+        /// Split every link whose capsule is larger than this many times its convex hull, if
+        /// two capsules are smaller.
+        #[arg(long)]
+        split_above: Option<f64>,
+        /// Root of a ROS package for `package://` URIs, as NAME=DIR (repeatable; default:
+        /// searched upwards from the URDF).
+        #[arg(long, value_parser = parse_package)]
+        package: Vec<(String, PathBuf)>,
+    },
     /// List the embedded robots.
     Robots,
 }
@@ -118,6 +138,42 @@ fn main() -> ExitCode {
         },
         Command::CollisionMatrix { robot, srdf, samples, seed, out } => {
             collision_matrix(&robot, srdf.as_deref(), samples, seed, out.as_deref())
+        }
+        Command::FitCapsules { urdf, out, split, split_above, package } => {
+            use hik_daemon::offline::fit;
+            let opts = fit::FitOptions { split, split_above, packages: package };
+            match fit::run(&urdf, &opts) {
+                Ok(fitted) => {
+                    let text = fit::to_config(&urdf, &fitted);
+                    if let Some(p) = &out {
+                        if let Err(e) = std::fs::write(p, &text) {
+                            eprintln!("hikd fit-capsules: {}: cannot write: {e}", p.display());
+                            return ExitCode::FAILURE;
+                        }
+                    } else {
+                        print!("{text}");
+                    }
+                    eprintln!(
+                        "{:<28} {:>8} {:>8} {:>10} {:>8}",
+                        "link", "ratio", "PCA", "hull m³", "capsules"
+                    );
+                    for f in &fitted {
+                        eprintln!(
+                            "{:<28} {:>8.3} {:>8.3} {:>10.3e} {:>8}",
+                            f.link,
+                            f.ratio(),
+                            f.pca_ratio(),
+                            f.hull_volume,
+                            f.capsules.len()
+                        );
+                    }
+                    ExitCode::SUCCESS
+                }
+                Err(e) => {
+                    eprintln!("hikd fit-capsules: {e}");
+                    ExitCode::FAILURE
+                }
+            }
         }
         Command::Robots => {
             for r in hik_config::builtin::ROBOTS {
@@ -204,4 +260,10 @@ fn collision_matrix(
         );
     }
     ExitCode::SUCCESS
+}
+
+fn parse_package(s: &str) -> Result<(String, PathBuf), String> {
+    s.split_once('=')
+        .map(|(n, d)| (n.to_owned(), PathBuf::from(d)))
+        .ok_or_else(|| format!("expected NAME=DIR, got \"{s}\""))
 }

@@ -6,6 +6,7 @@
 
 mod capsule;
 mod damper;
+pub mod fit;
 pub mod matrix;
 mod model;
 mod obstacle;

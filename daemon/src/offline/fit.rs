@@ -1,0 +1,149 @@
+//! `hikd fit-capsules URDF --out FILE`: one capsule per link with collision geometry (two for
+//! the links asked to be split), written as `[[robot.capsules]]` entries of the configuration,
+//! with the volume ratio capsule / convex hull of the fitted and of the PCA capsule.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use crate::collision::Capsule;
+use crate::collision::fit::{
+    FitError, hull, link_points, min_volume_capsule, pca_capsule, split_points,
+};
+use crate::model::RobotDescription;
+
+/// Options of [`run`].
+#[derive(Debug, Clone, Default)]
+pub struct FitOptions {
+    /// Links to cover with two capsules.
+    pub split: Vec<String>,
+    /// Also split every link whose single capsule exceeds this volume ratio to its hull.
+    pub split_above: Option<f64>,
+    /// `package://` roots: (package name, directory).
+    pub packages: Vec<(String, PathBuf)>,
+}
+
+/// One fitted link.
+#[derive(Debug, Clone)]
+pub struct FittedLink {
+    /// Link name.
+    pub link: String,
+    /// The capsules (one, or two when split), link frame.
+    pub capsules: Vec<Capsule>,
+    /// The closed-form PCA capsule, for comparison.
+    pub pca: Capsule,
+    /// Convex-hull volume \[m³\].
+    pub hull_volume: f64,
+    /// Number of geometry points.
+    pub points: usize,
+}
+
+impl FittedLink {
+    /// Σ capsule volumes / hull volume.
+    pub fn ratio(&self) -> f64 {
+        self.capsules.iter().map(Capsule::volume).sum::<f64>() / self.hull_volume
+    }
+
+    /// PCA capsule volume / hull volume.
+    pub fn pca_ratio(&self) -> f64 {
+        self.pca.volume() / self.hull_volume
+    }
+}
+
+/// Why `fit-capsules` failed.
+#[derive(Debug, thiserror::Error)]
+pub enum FitCommandError {
+    /// The URDF.
+    #[error(transparent)]
+    Urdf(#[from] crate::model::UrdfError),
+    /// A mesh.
+    #[error(transparent)]
+    Fit(#[from] FitError),
+    /// A link to split that the URDF does not have.
+    #[error("--split {0}: no such link in the URDF")]
+    UnknownLink(String),
+}
+
+/// Fit every link of the URDF at `path` that has collision geometry.
+///
+/// # Errors
+/// [`FitCommandError`].
+pub fn run(path: &Path, opts: &FitOptions) -> Result<Vec<FittedLink>, FitCommandError> {
+    let desc = RobotDescription::from_file(path)?;
+    for s in &opts.split {
+        if desc.link_index(s).is_none() {
+            return Err(FitCommandError::UnknownLink(s.clone()));
+        }
+    }
+    let dir = path.parent().unwrap_or(Path::new("."));
+    let mut out = Vec::new();
+    for (l, link) in desc.links.iter().enumerate() {
+        if link.collisions.is_empty() {
+            continue;
+        }
+        let pts = link_points(&desc, l, dir, &opts.packages)?;
+        let Some((hv, vol)) = hull(&pts) else { continue };
+        let pca = pca_capsule(&hv);
+        let one = min_volume_capsule(&hv);
+        let mut f = FittedLink {
+            link: link.name.clone(),
+            capsules: vec![one],
+            pca,
+            hull_volume: vol,
+            points: pts.len(),
+        };
+        let wants =
+            opts.split.contains(&link.name) || opts.split_above.is_some_and(|t| f.ratio() > t);
+        if wants {
+            let (p, q) = split_points(&hv);
+            if p.len() >= 4 && q.len() >= 4 {
+                let two = vec![min_volume_capsule(&p), min_volume_capsule(&q)];
+                if opts.split.contains(&link.name)
+                    || two.iter().map(Capsule::volume).sum::<f64>() < one.volume()
+                {
+                    f.capsules = two;
+                }
+            }
+        }
+        out.push(f);
+    }
+    Ok(out)
+}
+
+/// The fitted capsules as configuration text (`[[robot.capsules]]` entries), with the volume
+/// ratios as comments.
+pub fn to_config(urdf: &Path, fitted: &[FittedLink]) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "# Capsules fitted by `hikd fit-capsules` to the collision geometry of");
+    let _ = writeln!(
+        s,
+        "# {} (link frames, metres). Per link: volume ratio capsule / convex hull of",
+        urdf.display()
+    );
+    let _ = writeln!(s, "# the minimum-volume fit and of the closed-form PCA capsule.");
+    let v = |x: &nalgebra::Vector3<f64>| format!("[{:.6}, {:.6}, {:.6}]", x.x, x.y, x.z);
+    for f in fitted {
+        let _ = writeln!(
+            s,
+            "\n# {}: ratio {:.3} (PCA {:.3}), hull {:.3e} m³, {} points",
+            f.link,
+            f.ratio(),
+            f.pca_ratio(),
+            f.hull_volume,
+            f.points
+        );
+        for (k, c) in f.capsules.iter().enumerate() {
+            let name =
+                if f.capsules.len() == 1 { f.link.clone() } else { format!("{}#{k}", f.link) };
+            // Radius rounded up so that the printed capsule still contains every point.
+            let r = (c.radius * 1e6).ceil() / 1e6 + 2e-6;
+            let _ = writeln!(
+                s,
+                "[[robot.capsules]]\nname = \"{name}\"\nlink = \"{}\"\na = {}\nb = {}\nradius = {r:.6}",
+                f.link,
+                v(&c.a),
+                v(&c.b)
+            );
+        }
+    }
+    s
+}
