@@ -98,74 +98,88 @@ pub fn segment_points(
     a2: &Vector3<f64>,
     b2: &Vector3<f64>,
 ) -> SegmentPoints {
+    let scale = 1.0 + a1.amax().max(b1.amax()).max(a2.amax()).max(b2.amax());
+    segment_points_at(a1, b1, a2, b2, scale)
+}
+
+/// [`segment_points`] with `scale` = 1 + the largest coordinate given.
+#[inline]
+fn segment_points_at(
+    a1: &Vector3<f64>,
+    b1: &Vector3<f64>,
+    a2: &Vector3<f64>,
+    b2: &Vector3<f64>,
+    scale: f64,
+) -> SegmentPoints {
     let d1 = b1 - a1;
     let d2 = b2 - a2;
     let r = a1 - a2;
     let aa = d1.dot(&d1);
     let ee = d2.dot(&d2);
-    let scale = 1.0 + a1.amax().max(b1.amax()).max(a2.amax()).max(b2.amax());
-    let tiny = (1e-15 * scale) * (1e-15 * scale);
-    let point = |s: f64, t: f64, unique: bool| {
+    let bb = d1.dot(&d2);
+    let cc = d1.dot(&r);
+    let ff = d2.dot(&r);
+    // Squared distance of the points at (s, t), from the expanded quadratic's terms; each
+    // candidate is then compared on the exact difference vector, so nothing cancels.
+    let sq = |s: f64, t: f64| (r + d1 * s - d2 * t).norm_squared();
+    let done = |s: f64, t: f64, unique: bool| {
         let p1 = a1 + d1 * s;
         let p2 = a2 + d2 * t;
         SegmentPoints { s, t, p1, p2, distance: (p1 - p2).norm(), unique }
     };
+    let tiny = (1e-15 * scale) * (1e-15 * scale);
     // Projection of a point onto a segment: the clamped parameter.
     let on1 =
         |p: &Vector3<f64>| if aa > tiny { ((p - a1).dot(&d1) / aa).clamp(0.0, 1.0) } else { 0.0 };
     let on2 =
         |p: &Vector3<f64>| if ee > tiny { ((p - a2).dot(&d2) / ee).clamp(0.0, 1.0) } else { 0.0 };
     if aa <= tiny && ee <= tiny {
-        return point(0.0, 0.0, true);
+        return done(0.0, 0.0, true);
     }
     if aa <= tiny {
-        return point(0.0, on2(a1), true);
+        return done(0.0, on2(a1), true);
     }
     if ee <= tiny {
-        return point(on1(a2), 0.0, true);
+        return done(on1(a2), 0.0, true);
     }
-    let bb = d1.dot(&d2);
-    let cc = d1.dot(&r);
-    let ff = d2.dot(&r);
     let denom = aa * ee - bb * bb;
-    // The best point of each edge of the parameter square (exact 1-D minimisations).
-    let mut best = point(0.0, on2(a1), true);
-    let keep = |best: &mut SegmentPoints, sp: SegmentPoints| {
-        if sp.distance < best.distance {
-            *best = sp;
+    let parallel = denom <= PARALLEL_SIN2 * aa * ee;
+    if !parallel {
+        // The interior stationary point, when inside the square, is the minimum of the convex
+        // squared distance (its conditioning error in s, t costs only second order).
+        let s = (bb * ff - cc * ee) / denom;
+        let t = (aa * ff - bb * cc) / denom;
+        if (0.0..=1.0).contains(&s) && (0.0..=1.0).contains(&t) {
+            return done(s, t, true);
         }
-    };
-    keep(&mut best, point(1.0, on2(b1), true));
-    keep(&mut best, point(on1(a2), 0.0, true));
-    keep(&mut best, point(on1(b2), 1.0, true));
-    if denom <= PARALLEL_SIN2 * aa * ee {
-        // (Nearly) parallel: the minimum is on an edge. Where the segments overlap along
-        // their direction and the distance is flat across the overlap (exactly parallel up to
-        // rounding), take the middle of the overlap: it moves continuously.
+    }
+    // Otherwise the minimum is on the boundary: the best point of each edge (exact 1-D
+    // minimisations; the plain clamping recipe errs by ~2e-9 on near-parallel segments).
+    let cands = [(0.0, on2(a1)), (1.0, on2(b1)), (on1(a2), 0.0), (on1(b2), 1.0)];
+    let (mut bs, mut bt, mut bd) = (cands[0].0, cands[0].1, sq(cands[0].0, cands[0].1));
+    for &(s, t) in &cands[1..] {
+        let d = sq(s, t);
+        if d < bd {
+            (bs, bt, bd) = (s, t, d);
+        }
+    }
+    if parallel {
+        // Where the segments overlap along their direction and the distance is flat across
+        // the overlap (parallel up to rounding), take the middle of the overlap: it moves
+        // continuously.
         let t0 = (a2 - a1).dot(&d1) / aa;
         let t1 = (b2 - a1).dot(&d1) / aa;
         let (lo, hi) = (t0.min(t1).max(0.0), t0.max(t1).min(1.0));
         if hi - lo > 1e-12 {
             let s = 0.5 * (lo + hi);
-            let mid = point(s, on2(&(a1 + d1 * s)), false);
-            if mid.distance <= best.distance + 1e-14 * scale {
-                return mid;
+            let t = on2(&(a1 + d1 * s));
+            let dm = sq(s, t);
+            if dm.sqrt() <= bd.sqrt() + 1e-14 * scale {
+                return done(s, t, false);
             }
         }
-        return best;
     }
-    let s_in = (bb * ff - cc * ee) / denom;
-    let t_in = (aa * ff - bb * cc) / denom;
-    if (0.0..=1.0).contains(&s_in) && (0.0..=1.0).contains(&t_in) {
-        keep(&mut best, point(s_in, t_in, true));
-    }
-    // Polish: alternating projections converge to the minimum of the convex distance.
-    for _ in 0..2 {
-        let t = on2(&(a1 + d1 * best.s));
-        let s = on1(&(a2 + d2 * t));
-        keep(&mut best, point(s, t, true));
-    }
-    best
+    done(bs, bt, true)
 }
 
 /// Signed distance of two capsules (both in the same frame).
@@ -182,8 +196,8 @@ pub fn segment_points(
 /// and the segment distance counts as negative, so D keeps decreasing through the crossing
 /// instead of jumping back up. Without a hint D = d − r1 − r2 exactly.
 pub fn capsule_distance(c1: &Capsule, c2: &Capsule, hint: Option<&Vector3<f64>>) -> Proximity {
-    let sp = segment_points(&c1.a, &c1.b, &c2.a, &c2.b);
     let scale = 1.0 + c1.a.amax().max(c1.b.amax()).max(c2.a.amax()).max(c2.b.amax());
+    let sp = segment_points_at(&c1.a, &c1.b, &c2.a, &c2.b, scale);
     let mut d = sp.distance;
     let (mut normal, measured) = if d > 1e-9 * scale {
         ((sp.p2 - sp.p1) / d, true)

@@ -35,7 +35,8 @@ pub struct SelfPair {
 /// Per-pair state of the last cycle (for the status channel and for the rows).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PairStatus {
-    /// Signed distance \[m\] (+∞ for an obstacle slot without obstacle).
+    /// Signed distance \[m\] (+∞ for an obstacle slot without obstacle). For a pair the broad
+    /// phase found far (bounding spheres farther apart than d_i + hysteresis), a lower bound.
     pub distance: f64,
     /// Within the influence distance (with hysteresis).
     pub active: bool,
@@ -100,6 +101,8 @@ pub enum ObstacleError {
 pub struct CollisionModel {
     bodies: Vec<Body>,
     world: Vec<Capsule>,
+    /// Bounding sphere (centre, radius) of each world capsule.
+    spheres: Vec<(Vector3<f64>, f64)>,
     pairs: Vec<SelfPair>,
     obstacle_params: DamperParams,
     obstacles: Vec<Obstacle>,
@@ -130,6 +133,7 @@ impl CollisionModel {
         let items = pairs.len() + bodies.len() * max_obstacles;
         Self {
             world: bodies.iter().map(|b| b.local).collect(),
+            spheres: vec![(Vector3::zeros(), 0.0); bodies.len()],
             bodies,
             pairs,
             obstacle_params,
@@ -197,12 +201,20 @@ impl CollisionModel {
     /// hysteresis, and the row slots (kept by pairs that stay active, free slots to the
     /// nearest new ones). Allocates nothing.
     pub fn update(&mut self, kin: &Kinematics) -> CollisionCounts {
-        for (w, b) in self.world.iter_mut().zip(&self.bodies) {
+        for ((w, b), sph) in self.world.iter_mut().zip(&self.bodies).zip(&mut self.spheres) {
             *w = b.local.transformed(kin.link_pose(b.link));
+            *sph = ((w.a + w.b) * 0.5, 0.5 * (w.b - w.a).norm() + w.radius);
         }
         let np = self.pairs.len();
         for (i, p) in self.pairs.iter().enumerate() {
             let st = &mut self.status[i];
+            let (s1, s2) =
+                (&self.spheres[usize::from(p.first)], &self.spheres[usize::from(p.second)]);
+            let bound = (s1.0 - s2.0).norm() - s1.1 - s2.1;
+            if bound > p.params.influence_distance + p.params.hysteresis {
+                far(st, bound);
+                continue;
+            }
             let hint = st.hint.then_some(st.proximity.normal);
             let prox = capsule_distance(
                 &self.world[usize::from(p.first)],
@@ -219,8 +231,17 @@ impl CollisionModel {
                     *st = PairStatus::new();
                     continue;
                 }
+                let ob = &self.obstacles[o];
+                let bound = (self.spheres[b].0 - ob.pose.translation.vector).norm()
+                    - self.spheres[b].1
+                    - ob.bounding_radius();
+                let pp = &self.obstacle_params;
+                if bound > pp.influence_distance + pp.hysteresis {
+                    far(st, bound);
+                    continue;
+                }
                 let hint = st.hint.then_some(st.proximity.normal);
-                let prox = obstacle_distance(&self.world[b], &self.obstacles[o], hint.as_ref());
+                let prox = obstacle_distance(&self.world[b], ob, hint.as_ref());
                 refresh(st, prox, &self.obstacle_params);
                 if st.active {
                     // Feed-forward: the obstacle's own approach speed along n.
@@ -288,7 +309,11 @@ impl CollisionModel {
                     .enumerate()
                     .map(|(s, &it)| (s, self.status[it as usize].distance))
                     .fold((usize::MAX, f64::NEG_INFINITY), |a, b| if b.1 > a.1 { b } else { a });
-                (s != usize::MAX && far > d).then_some(s)
+                if s == usize::MAX || far <= d {
+                    // Candidates come nearest first: no later one can replace either.
+                    break;
+                }
+                Some(s)
             };
             if let Some(s) = slot {
                 let old = self.slot_item[s];
@@ -336,6 +361,49 @@ impl CollisionModel {
                 let b = (item - np) / self.max_obstacles;
                 kin.add_directional_row(self.bodies[b].link, &p1, &n, -1.0, row);
             }
+        }
+    }
+}
+
+/// A pair the broad phase found beyond its influence: no row, no normal to keep.
+fn far(st: &mut PairStatus, bound: f64) {
+    st.distance = bound;
+    st.active = false;
+    st.lower = f64::NEG_INFINITY;
+    st.hint = false;
+}
+
+impl CollisionModel {
+    /// As [`Self::write_rows`], straight into rows `first..first + slots` of a solver level
+    /// (the caller shapes that level with at least [`Self::slots`] rows; the solver's n must
+    /// be the kinematics' nv). Allocates nothing.
+    ///
+    /// # Panics
+    /// If the rows do not exist or n ≠ nv.
+    pub fn write_rows_into(&self, kin: &Kinematics, hqp: &mut crate::solver::Hqp, first: usize) {
+        let nv = kin.nv();
+        assert_eq!(hqp.n(), nv, "solver variables must be the velocity columns");
+        let np = self.pairs.len();
+        for (s, &item) in self.slot_item.iter().enumerate() {
+            let j = first + s;
+            let row = hqp.row_mut(j);
+            row.fill(0.0);
+            if item == NO_ITEM {
+                hqp.set_bounds(j, f64::NEG_INFINITY, f64::INFINITY);
+                continue;
+            }
+            let item = item as usize;
+            let st = &self.status[item];
+            let (n, p1, p2) = (st.proximity.normal, st.proximity.p1, st.proximity.p2);
+            if item < np {
+                let p = &self.pairs[item];
+                kin.add_directional_row(self.bodies[usize::from(p.second)].link, &p2, &n, 1.0, row);
+                kin.add_directional_row(self.bodies[usize::from(p.first)].link, &p1, &n, -1.0, row);
+            } else {
+                let b = (item - np) / self.max_obstacles;
+                kin.add_directional_row(self.bodies[b].link, &p1, &n, -1.0, row);
+            }
+            hqp.set_bounds(j, st.lower, f64::INFINITY);
         }
     }
 }

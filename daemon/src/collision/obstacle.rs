@@ -51,6 +51,15 @@ impl Obstacle {
         Self { shape, pose, linear_velocity: Vector3::zeros(), angular_velocity: Vector3::zeros() }
     }
 
+    /// Radius of a sphere about the frame origin that contains the shape \[m\].
+    pub fn bounding_radius(&self) -> f64 {
+        match self.shape {
+            Shape::Sphere { radius } => radius,
+            Shape::Capsule { half_length, radius } => half_length + radius,
+            Shape::Box { half_extents } => half_extents.norm(),
+        }
+    }
+
     /// Velocity of the obstacle's material point at world position `p` \[m/s\].
     pub fn velocity_at(&self, p: &Vector3<f64>) -> Vector3<f64> {
         self.linear_velocity + self.angular_velocity.cross(&(p - self.pose.translation.vector))

@@ -290,3 +290,31 @@ fn capsule_box_distance_matches_dense_sampling() {
         );
     }
 }
+
+#[test]
+fn rows_go_straight_into_a_solver_level() {
+    use hik_config::ConfigSource;
+
+    use crate::solver::{Capacity, Hqp, Settings};
+    let robot = crate::setup::load(&ConfigSource::parse("builtin:reem-like")).expect("builtin");
+    let mut kin = robot.kinematics.clone();
+    let wide = DamperParams { influence_distance: 10.0, ..DamperParams::default() };
+    let mut pairs = setup::self_pairs(&robot, None).expect("pairs");
+    for p in &mut pairs {
+        p.params = wide;
+    }
+    let slots = 8;
+    let mut m = CollisionModel::new(setup::bodies(&robot), pairs, 0, wide, slots);
+    kin.update(&vec![0.1; kin.nq()]);
+    m.update(&kin);
+    let nv = kin.nv();
+    let (mut rows, mut lo, mut hi) = (vec![0.0; slots * nv], vec![0.0; slots], vec![0.0; slots]);
+    m.write_rows(&kin, &mut rows, &mut lo, &mut hi);
+    let mut h = Hqp::new(Capacity { vars: nv, levels: 2, rows: 3 + slots }, Settings::default())
+        .expect("capacity");
+    h.set_shape(nv, &[3, slots]).expect("shape");
+    m.write_rows_into(&kin, &mut h, 3);
+    for s in 0..slots {
+        assert_eq!(h.row_mut(3 + s), &rows[s * nv..(s + 1) * nv]);
+    }
+}
