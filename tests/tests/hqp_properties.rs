@@ -291,3 +291,41 @@ fn warm_equals_cold_and_updates_equal_fresh_decompositions() {
     }
     assert!(updates > case_count(), "the update path was hardly used ({updates})");
 }
+
+/// Random hierarchies closed by a weighted identity posture (`w·x = e`, the common last level):
+/// the solver's fast path for it (no factorisation) against the generic one, undamped and
+/// damped, cold and warm.
+#[test]
+fn the_identity_posture_fast_path_equals_the_generic_factorisation() {
+    let cap = Capacity { vars: 10, levels: 5, rows: 34 };
+    let mut fast = Hqp::new(cap, Settings::exact()).expect("capacity");
+    let mut slow = Hqp::new(cap, Settings::exact()).expect("capacity");
+    slow.set_identity_fast_path(false);
+    let first: usize =
+        std::env::var("HIK_PROPTEST_FIRST").ok().and_then(|v| v.parse().ok()).unwrap_or(0);
+    for case in first..first + case_count() {
+        let mut r = SplitMix64::new(0x5EED_0003 ^ (case as u64).wrapping_mul(0x9E37_79B9));
+        let mut p = random_problem(&mut r);
+        let w = if r.u() < 0.5 { 1.0 } else { r.uniform(0.1, 3.0) };
+        for i in 0..p.n {
+            let mut a = vec![0.0; p.n];
+            a[i] = w;
+            let e = r.uniform(-1.0, 1.0);
+            p.a.push(a);
+            p.lo.push(e);
+            p.hi.push(e);
+        }
+        p.shape.push(p.n);
+        let eta = if case % 3 == 0 { 0.05 } else { 0.0 };
+        for (name, h) in [("generic", &mut slow), ("fast", &mut fast)] {
+            load(h, &p);
+            h.clear_damping();
+            h.set_damping(p.shape.len() - 1, eta);
+            h.reset_active_set();
+            assert_eq!(h.solve(), SolveStatus::Optimal, "case {case} ({name}, w {w}, η {eta})");
+        }
+        let xn = 1.0 + slow.x().iter().map(|v| v * v).sum::<f64>().sqrt();
+        let dx = fast.x().iter().zip(slow.x()).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+        assert!(dx <= 1e-8 * xn, "case {case} (w {w}, η {eta}): fast path differs by {dx:e}");
+    }
+}

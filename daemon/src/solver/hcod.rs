@@ -2,6 +2,12 @@
 
 const NONE: u32 = u32::MAX;
 
+/// Anti-cycling: a row removed this many times for the same objective in one solve is no
+/// longer a removal candidate for it (it stays active). Degenerate problems can bounce a row
+/// between a wrong-signed multiplier and a near-zero blocking step (seen with a damped last
+/// level); this bound ends that in a few iterations.
+const MAX_REMOVALS: u8 = 3;
+
 /// Largest problem a solver instance accepts; everything is allocated for it in [`Hqp::new`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Capacity {
@@ -151,6 +157,9 @@ pub struct Hqp {
     // Active set.
     state: Vec<RowState>,
     frozen: Vec<bool>,
+    /// Removals of each row for objective `removal_stage` in the current solve (anti-cycling).
+    removals: Vec<u8>,
+    removal_stage: Vec<u16>,
     target: Vec<f64>,
     row_norm: Vec<f64>,
     warm_valid: bool,
@@ -165,6 +174,14 @@ pub struct Hqp {
     block: Vec<bool>,
     /// First level in block form (p: none).
     first_block: usize,
+    /// The last level when its active rows are `w·x_i = e` for every variable once (an
+    /// identity posture, common weight w): its block is the remaining basis itself, times w,
+    /// so it needs no factorisation (L = w I, W built from that basis).
+    ortho: Option<f64>,
+    /// Scratch flags (one per variable).
+    seen: Vec<bool>,
+    /// Whether an identity last level skips its factorisation (tests compare both ways).
+    identity_fast_path: bool,
     rank: Vec<usize>,
     coff: Vec<usize>,
     h: Vec<f64>,
@@ -233,6 +250,8 @@ impl Hqp {
             hi: vec![0.0; nr],
             state: vec![RowState::Inactive; nr],
             frozen: vec![false; nr],
+            removals: vec![0; nr],
+            removal_stage: vec![u16::MAX; nr],
             target: vec![0.0; nr],
             row_norm: vec![0.0; nr],
             warm_valid: false,
@@ -241,6 +260,9 @@ impl Hqp {
             lstart: vec![0; nl + 1],
             block: vec![false; nl],
             first_block: 0,
+            ortho: None,
+            seen: vec![false; nv],
+            identity_fast_path: true,
             rank: vec![0; nl],
             coff: vec![0; nl + 1],
             h: vec![0.0; nr * nv],
@@ -394,6 +416,13 @@ impl Hqp {
         self.always_decompose = on;
     }
 
+    /// Factor an identity last level like any other (tests compare the two; they agree to
+    /// rounding).
+    #[doc(hidden)]
+    pub fn set_identity_fast_path(&mut self, on: bool) {
+        self.identity_fast_path = on;
+    }
+
     /// Decompositions built in the last solve (one per active-set change that needed one).
     pub fn decompositions(&self) -> usize {
         self.decompositions
@@ -497,6 +526,8 @@ impl Hqp {
         // Initial active set.
         for j in 0..rows {
             self.frozen[j] = false;
+            self.removals[j] = 0;
+            self.removal_stage[j] = u16::MAX;
             if self.lo[j] == self.hi[j] {
                 self.state[j] = RowState::Equality;
                 self.target[j] = self.lo[j];
@@ -584,6 +615,10 @@ impl Hqp {
                         self.pending = self.pending.then(Pending::One(j, false));
                     }
                     self.last_removed = Some(j);
+                    if self.removal_stage[j] != k as u16 {
+                        (self.removal_stage[j], self.removals[j]) = (k as u16, 0);
+                    }
+                    self.removals[j] = self.removals[j].saturating_add(1);
                     self.changes += 1;
                     removed = true;
                     break;
@@ -723,6 +758,23 @@ impl Hqp {
             let m = le - ls;
             let block = self.block[k];
             let r0 = if k == k0 { i0 } else { 0 };
+            if k + 1 == self.p {
+                self.ortho = None;
+            }
+            if block
+                && self.identity_fast_path
+                && k + 1 == self.p
+                && m == n
+                && col < n
+                && let Some(w) = self.identity_weight(ls, le)
+            {
+                // Every remaining direction is taken, at weight w, with no factorisation.
+                self.ortho = Some(w);
+                self.rank[k] = n - col;
+                self.prel[col..n].fill(1.0);
+                col = n;
+                continue;
+            }
             if block && r0 == 0 && m > 0 && col < n {
                 // Z = Y[:, col..n], then the level's block A_k Z.
                 let f = n - col;
@@ -845,6 +897,33 @@ impl Hqp {
             col += r;
         }
         self.coff[self.p] = col;
+    }
+
+    /// The common coefficient w when slots `ls..le` are the rows `w·x_i` for every variable
+    /// exactly once.
+    fn identity_weight(&mut self, ls: usize, le: usize) -> Option<f64> {
+        let (n, s) = (self.n, self.cap.vars);
+        self.seen[..n].fill(false);
+        let mut w = None;
+        for t in ls..le {
+            let j = self.arow[t];
+            if self.unit_gen[j] != self.generation {
+                self.unit[j] = unit_column(&self.a[j * s..j * s + n]);
+                self.unit_gen[j] = self.generation;
+            }
+            let u = self.unit[j];
+            if u == NONE || self.seen[u as usize] {
+                return None;
+            }
+            self.seen[u as usize] = true;
+            let v = self.a[j * s + u as usize];
+            match w {
+                None => w = Some(v),
+                Some(x) if x == v => {}
+                Some(_) => return None,
+            }
+        }
+        w
     }
 
     /// Dependent rows of level k: left Householder reflectors (last column first) clear their
@@ -985,6 +1064,9 @@ impl Hqp {
         if k >= self.p {
             return false;
         }
+        if k + 1 == self.p && self.ortho.is_some() {
+            return false; // the identity level has no factors to update
+        }
         let (ls, le, r) = (self.lstart[k], self.lstart[k + 1], self.rank[k]);
         let block = self.block[k];
         if added {
@@ -1065,6 +1147,26 @@ impl Hqp {
         for k in 0..self.p {
             let (ls, le, r, c0) = (self.lstart[k], self.lstart[k + 1], self.rank[k], self.coff[k]);
             if r == 0 {
+                continue;
+            }
+            if k + 1 == self.p
+                && let Some(w) = self.ortho
+            {
+                // y_own = (Zᵀ Pᵀ (e − w x_<)) / w with Z = Y[:, c0..]: one pass of Yᵀ.
+                self.g[..n].copy_from_slice(&self.y[..n]);
+                apply_y(&self.rv, &self.rbeta, self.nref, s, n, &mut self.g[..n]);
+                self.tmp[..n].fill(0.0);
+                for t in ls..le {
+                    let j = self.arow[t];
+                    let u = self.unit[j] as usize;
+                    self.tmp[u] = self.target[j] - w * self.g[u];
+                }
+                apply_yt(&self.rv, &self.rbeta, self.nref, s, n, &mut self.tmp[..n]);
+                let eta = self.damping_of(k);
+                let f = w / (w * w + eta * eta);
+                for c in c0..n {
+                    self.y[c] = f * self.tmp[c];
+                }
                 continue;
             }
             for t in ls..le {
@@ -1188,6 +1290,28 @@ impl Hqp {
         let scale = (1.0 + self.rho[..n].iter().map(|v| v * v).sum::<f64>().sqrt()) * amp;
         for i in (0..k.min(self.p)).rev() {
             let (ls, le, r, c0) = (self.lstart[i], self.lstart[i + 1], self.rank[i], self.coff[i]);
+            if i + 1 == self.p
+                && let Some(w) = self.ortho
+            {
+                // L = w I: μ = ρ_own / w; λ = P Z μ (one pass of Y); then the M part as below.
+                self.tmp[..n].fill(0.0);
+                for c in c0..n {
+                    self.tmp[c] = self.rho[c] / w;
+                }
+                apply_y(&self.rv, &self.rbeta, self.nref, s, n, &mut self.tmp[..n]);
+                self.g[..n].fill(0.0);
+                for t in ls..le {
+                    let j = self.arow[t];
+                    let u = self.unit[j] as usize;
+                    self.lam[t] = self.tmp[u];
+                    self.g[u] = w * self.tmp[u];
+                }
+                apply_yt(&self.rv, &self.rbeta, self.nref, s, n, &mut self.g[..n]);
+                for c in 0..c0 {
+                    self.rho[c] -= self.g[c];
+                }
+                continue;
+            }
             // Lᵀ μ = ρ[c0..c0+r] (L lower triangular).
             for a in (0..r).rev() {
                 let mut acc = self.rho[c0 + a];
@@ -1231,6 +1355,11 @@ impl Hqp {
         scale
     }
 
+    /// Whether row j was removed too often for objective k in this solve.
+    fn removal_capped(&self, j: usize, k: usize) -> bool {
+        self.removal_stage[j] == k as u16 && self.removals[j] >= MAX_REMOVALS
+    }
+
     /// The most wrong-signed, non-frozen active inequality for objective k, if beyond tolerance.
     fn most_wrong(&self, k: usize, scale: f64) -> Option<usize> {
         let mut best: Option<(usize, f64)> = None;
@@ -1241,7 +1370,7 @@ impl Hqp {
         };
         for t in 0..self.lstart[k.min(self.p)] {
             let j = self.arow[t];
-            if self.frozen[j] {
+            if self.frozen[j] || self.removal_capped(j, k) {
                 continue;
             }
             let l = self.lam[t] * self.row_norm[j];
@@ -1255,7 +1384,7 @@ impl Hqp {
         if k < self.p {
             for t in self.lstart[k]..self.lstart[k + 1] {
                 let j = self.arow[t];
-                if self.frozen[j] {
+                if self.frozen[j] || self.removal_capped(j, k) {
                     continue;
                 }
                 let r = self.res[t];
