@@ -3,10 +3,11 @@
 //! Run: `cargo bench -p hik-daemon --bench collision`.
 //!
 //! Cases: `builtin:reem-like` with its embedded matrix (22 capsule pairs), and the TALOS upper
-//! body from ../shared (skipped when absent) with capsules fitted at start-up and its SRDF plus
-//! generated exclusions; there the first 110 pairs (the size of TALOS with merged grippers) and
-//! all of them. "rows all" widens the influence distance so that every pair gets a row (the
-//! worst case); the plain case uses the configured distances at a random configuration.
+//! body from ../shared (skipped when absent) with capsules fitted at start-up, each gripper
+//! merged into one hand body and the wrist links into arm_7 (22 bodies), and the pairs its SRDF,
+//! adjacency and the default pose leave: 112. "exact" widens the influence distance so that
+//! every pair is within reach (an exact distance for each), "rows all" also gives each a row
+//! (the worst case); the plain case uses the configured distances at a random configuration.
 //! Also the exact capsule distance alone, and a capsule against a box obstacle.
 
 use std::hint::black_box;
@@ -44,7 +45,19 @@ fn talos() -> Option<(LoadedRobot, Vec<SelfPair>)> {
         eprintln!("skipping TALOS benchmarks: {} not found", urdf.display());
         return None;
     }
-    let fitted = hik_daemon::offline::fit::run(&urdf, &Default::default()).expect("fit");
+    // Each gripper merged into one hand body (on its base link) and the wrist F/T links into
+    // arm_7, as in NOTES.md §6.7: 22 bodies.
+    let merge = [
+        "arm_left_7_link",
+        "arm_right_7_link",
+        "gripper_left_base_link",
+        "gripper_right_base_link",
+    ];
+    let opts = hik_daemon::offline::fit::FitOptions {
+        merge_into: merge.iter().map(|s| s.to_string()).collect(),
+        ..Default::default()
+    };
+    let fitted = hik_daemon::offline::fit::run(&urdf, &opts).expect("fit");
     let dir = std::env::temp_dir().join(format!("hik-bench-talos-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temp dir");
     let cfg = dir.join("talos.toml");
@@ -58,7 +71,8 @@ fn talos() -> Option<(LoadedRobot, Vec<SelfPair>)> {
     let srdf = std::fs::read_to_string(root.join("talos.srdf")).expect("SRDF");
     let m = generate(
         &robot,
-        &MatrixOptions { samples: 2000, seed: 1, srdf: Some((srdf, "talos.srdf".into())) },
+        // The SRDF, adjacency and the default pose (no sampled "never" verdicts): 112 pairs.
+        &MatrixOptions { samples: 0, seed: 1, srdf: Some((srdf, "talos.srdf".into())) },
     )
     .expect("matrix");
     let pairs = setup::self_pairs(&robot, Some((&m.file, "generated"))).expect("pairs");
@@ -113,37 +127,29 @@ fn reem_like_22_pairs_rows_all(bencher: divan::Bencher<'_, '_>) {
     run(bencher, &r, pairs, usize::MAX, (true, true));
 }
 
-/// TALOS upper body: 110 pairs, configured distances.
+/// TALOS upper body: its 112 pairs, configured distances.
 #[divan::bench]
-fn talos_110_pairs(bencher: divan::Bencher<'_, '_>) {
+fn talos_112_pairs(bencher: divan::Bencher<'_, '_>) {
     if let Some((r, p)) = talos() {
-        run(bencher, &r, p, 110, (false, false));
+        eprintln!("TALOS: {} bodies, {} pairs", r.config.robot.capsules.len(), p.len());
+        run(bencher, &r, p, usize::MAX, (false, false));
     }
 }
 
-/// TALOS upper body: 110 pairs all within reach (exact distances for all), rows for the
+/// TALOS upper body: 112 pairs all within reach (exact distances for all), rows for the
 /// nearest 32: the realistic worst case.
 #[divan::bench]
-fn talos_110_pairs_exact_32_rows(bencher: divan::Bencher<'_, '_>) {
+fn talos_112_pairs_exact_32_rows(bencher: divan::Bencher<'_, '_>) {
     if let Some((r, p)) = talos() {
-        run(bencher, &r, p, 110, (true, false));
+        run(bencher, &r, p, usize::MAX, (true, false));
     }
 }
 
-/// TALOS upper body: 110 pairs, all with rows.
+/// TALOS upper body: 112 pairs, all with rows.
 #[divan::bench]
-fn talos_110_pairs_rows_all(bencher: divan::Bencher<'_, '_>) {
+fn talos_112_pairs_rows_all(bencher: divan::Bencher<'_, '_>) {
     if let Some((r, p)) = talos() {
-        run(bencher, &r, p, 110, (true, true));
-    }
-}
-
-/// TALOS upper body: every pair left by the SRDF and the generated exclusions.
-#[divan::bench]
-fn talos_all_pairs(bencher: divan::Bencher<'_, '_>) {
-    if let Some((r, p)) = talos() {
-        eprintln!("TALOS: {} pairs", p.len());
-        run(bencher, &r, p, usize::MAX, (false, false));
+        run(bencher, &r, p, usize::MAX, (true, true));
     }
 }
 

@@ -84,6 +84,10 @@ enum Command {
         /// searched upwards from the URDF).
         #[arg(long, value_parser = parse_package)]
         package: Vec<(String, PathBuf)>,
+        /// Give this link the geometry of its descendants (at q = 0) down to the next merge
+        /// target, e.g. a gripper base for its fingers (repeatable).
+        #[arg(long)]
+        merge_into: Vec<String>,
     },
     /// List the embedded robots.
     Robots,
@@ -139,9 +143,9 @@ fn main() -> ExitCode {
         Command::CollisionMatrix { robot, srdf, samples, seed, out } => {
             collision_matrix(&robot, srdf.as_deref(), samples, seed, out.as_deref())
         }
-        Command::FitCapsules { urdf, out, split, split_above, package } => {
+        Command::FitCapsules { urdf, out, split, split_above, package, merge_into } => {
             use hik_daemon::offline::fit;
-            let opts = fit::FitOptions { split, split_above, packages: package };
+            let opts = fit::FitOptions { split, split_above, packages: package, merge_into };
             match fit::run(&urdf, &opts) {
                 Ok(fitted) => {
                     let text = fit::to_config(&urdf, &fitted);

@@ -189,3 +189,59 @@ fn reem_like_matrix_is_deterministic_and_the_embedded_one_is_current() {
         "config/robots/reem-like.collision.toml is stale: regenerate it with the command in reem-like.toml"
     );
 }
+
+/// `--merge-into`: the fingers' geometry goes to the gripper base (at q = 0, in its frame),
+/// the fingers get no capsule, and the merged capsule contains every finger vertex.
+#[test]
+fn merged_hand_capsule_contains_the_fingers() {
+    let Some(shared) = hik_tests::shared_or_skip("merged_hand_capsule_contains_the_fingers") else {
+        return;
+    };
+    use hik_config::file::MimicMode;
+    use hik_daemon::model::{Kinematics, ModelSpec};
+    let urdf = talos_urdf(&shared);
+    let dir = hik_tests::TempDir::new("merge");
+    let out = dir.path().join("caps.toml");
+    let o = hik_tests::run_hikd([
+        "fit-capsules".as_ref(),
+        urdf.as_os_str(),
+        "--out".as_ref(),
+        out.as_os_str(),
+        "--merge-into".as_ref(),
+        "gripper_left_base_link".as_ref(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let cfg = hik_config::parse_str(&std::fs::read_to_string(&out).expect("out"), "caps.toml")
+        .expect("parses");
+    let desc = RobotDescription::from_file(&urdf).expect("URDF");
+    let mut kin = Kinematics::new(&desc, &ModelSpec::all_movable(&desc, MimicMode::Coupled, false));
+    kin.update(&vec![0.0; kin.nq()]);
+    let base = kin.link_id("gripper_left_base_link").expect("link");
+    let base_pose = *kin.link_pose(base);
+    let hand: Vec<_> =
+        cfg.robot.capsules.iter().filter(|c| c.link == "gripper_left_base_link").collect();
+    assert_eq!(hand.len(), 1);
+    let (a, b, r) = (hand[0].a.into(), hand[0].b.into(), hand[0].radius);
+    let mut fingers = 0;
+    for (l, link) in desc.links.iter().enumerate() {
+        if !link.name.starts_with("gripper_left_") || link.collisions.is_empty() {
+            continue;
+        }
+        if link.name != "gripper_left_base_link" {
+            assert!(
+                cfg.robot.capsules.iter().all(|c| c.link != link.name),
+                "{} kept a capsule",
+                link.name
+            );
+            fingers += 1;
+        }
+        let pose = *kin.link_pose(kin.link_id(&link.name).expect("link"));
+        let to_base = base_pose.inverse() * pose;
+        for p in link_points(&desc, l, urdf.parent().expect("dir"), &[]).expect("geometry") {
+            let q = to_base.transform_point(&p.into()).coords;
+            let d = segment_points(&a, &b, &q, &q).distance - r;
+            assert!(d <= 1e-9, "{}: vertex {d:e} m outside the hand capsule", link.name);
+        }
+    }
+    assert_eq!(fingers, 7);
+}

@@ -20,6 +20,10 @@ pub struct FitOptions {
     pub split_above: Option<f64>,
     /// `package://` roots: (package name, directory).
     pub packages: Vec<(String, PathBuf)>,
+    /// Links that take over the geometry of their descendants (at the zero configuration,
+    /// in their own frame), down to the next merge target: e.g. a gripper base for its
+    /// fingers. The descendants get no capsule.
+    pub merge_into: Vec<String>,
 }
 
 /// One fitted link.
@@ -58,8 +62,8 @@ pub enum FitCommandError {
     /// A mesh.
     #[error(transparent)]
     Fit(#[from] FitError),
-    /// A link to split that the URDF does not have.
-    #[error("--split {0}: no such link in the URDF")]
+    /// A link to split or merge into that the URDF does not have.
+    #[error("{0}: no such link in the URDF")]
     UnknownLink(String),
 }
 
@@ -69,18 +73,51 @@ pub enum FitCommandError {
 /// [`FitCommandError`].
 pub fn run(path: &Path, opts: &FitOptions) -> Result<Vec<FittedLink>, FitCommandError> {
     let desc = RobotDescription::from_file(path)?;
-    for s in &opts.split {
+    for s in opts.split.iter().chain(&opts.merge_into) {
         if desc.link_index(s).is_none() {
             return Err(FitCommandError::UnknownLink(s.clone()));
         }
     }
     let dir = path.parent().unwrap_or(Path::new("."));
+    // Owner of each link's geometry: itself, or the nearest merge target above it.
+    let n = desc.links.len();
+    let is_target: Vec<bool> =
+        desc.links.iter().map(|l| opts.merge_into.contains(&l.name)).collect();
+    let mut owner: Vec<usize> = (0..n).collect();
+    // Pose of each link in its owner's frame at q = 0 (links come parents first).
+    let mut in_owner = vec![nalgebra::IsometryMatrix3::identity(); n];
+    for l in 0..n {
+        if let Some(j) = desc.links[l].parent_joint {
+            let parent = desc.joints[j].parent_link;
+            let up = owner[parent];
+            if is_target[up] || (up != parent && !is_target[l]) {
+                if !is_target[l] {
+                    owner[l] = up;
+                    in_owner[l] = in_owner[parent] * desc.joints[j].origin;
+                }
+            }
+        }
+    }
     let mut out = Vec::new();
     for (l, link) in desc.links.iter().enumerate() {
-        if link.collisions.is_empty() {
+        if owner[l] != l {
             continue;
         }
-        let pts = link_points(&desc, l, dir, &opts.packages)?;
+        let mut pts = Vec::new();
+        for m in (0..n).filter(|&m| owner[m] == l) {
+            if desc.links[m].collisions.is_empty() {
+                continue;
+            }
+            let t = in_owner[m];
+            pts.extend(
+                link_points(&desc, m, dir, &opts.packages)?
+                    .iter()
+                    .map(|p| t.transform_point(&(*p).into()).coords),
+            );
+        }
+        if pts.is_empty() {
+            continue;
+        }
         let Some((hv, vol)) = hull(&pts) else { continue };
         let pca = pca_capsule(&hv);
         let one = min_volume_capsule(&hv);

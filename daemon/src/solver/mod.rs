@@ -26,14 +26,18 @@
 //! rows fixed at their achieved value. Anti-cycling: a just-removed row is not re-added by a
 //! zero step; wrong-signed and non-zero multipliers have separate tolerances, scaled by the
 //! gradient, by the noise amplification of the smallest relative pivot and by the largest
-//! multiplier; an iteration cap returns the last iterate with [`SolveStatus::MaxIterations`].
+//! multiplier; a row removed three times for one objective in a solve stays active; an
+//! iteration cap returns the last iterate with [`SolveStatus::MaxIterations`].
 //!
 //! # Storage and updates
 //! Levels whose active rows fit in the variables (cumulated ≤ n) keep their rows in Y
 //! coordinates, column-major, and every reflector is applied to them as it is made. A level
 //! past that (typically an n-row posture) is in "block form": only its own block
 //! `A_k Y[:, c_k..]` is formed, from an explicit basis of the remaining freedom, and its M part
-//! is used as vectors; this saves most of the work for a posture level.
+//! is used as vectors; this saves most of the work for a posture level. A last level made of
+//! `w·x_i = e_i` for every variable (an identity posture) needs no factorisation at all: its
+//! block is the remaining basis itself, times w, so L = w I and its primal and multipliers take
+//! one pass of Y each.
 //!
 //! A solve starts from the previous active set (warm) and decomposes once. Each later change
 //! is an update: a row that does not raise its level's rank only rebuilds that level's W;
