@@ -90,11 +90,11 @@ pub fn run(path: &Path, opts: &FitOptions) -> Result<Vec<FittedLink>, FitCommand
         if let Some(j) = desc.links[l].parent_joint {
             let parent = desc.joints[j].parent_link;
             let up = owner[parent];
-            if is_target[up] || (up != parent && !is_target[l]) {
-                if !is_target[l] {
-                    owner[l] = up;
-                    in_owner[l] = in_owner[parent] * desc.joints[j].origin;
-                }
+            // A link joins the owner of its parent when that owner is a merge target (or
+            // already took the parent), unless it is a target itself.
+            if !is_target[l] && (is_target[up] || up != parent) {
+                owner[l] = up;
+                in_owner[l] = in_owner[parent] * desc.joints[j].origin;
             }
         }
     }
