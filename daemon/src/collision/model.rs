@@ -339,7 +339,6 @@ impl CollisionModel {
         let nv = kin.nv();
         let ns = self.slot_item.len();
         assert!(rows.len() == ns * nv && lo.len() == ns && hi.len() == ns, "row buffers");
-        let np = self.pairs.len();
         for (s, &item) in self.slot_item.iter().enumerate() {
             let row = &mut rows[s * nv..(s + 1) * nv];
             row.fill(0.0);
@@ -348,20 +347,26 @@ impl CollisionModel {
                 lo[s] = f64::NEG_INFINITY;
                 continue;
             }
-            let item = item as usize;
-            let st = &self.status[item];
-            let (n, p1, p2) = (st.proximity.normal, st.proximity.p1, st.proximity.p2);
-            lo[s] = st.lower;
-            if item < np {
-                let p = &self.pairs[item];
-                // Ḋ = nᵀ (J₂(p₂) − J₁(p₁)) q̇
-                kin.add_directional_row(self.bodies[usize::from(p.second)].link, &p2, &n, 1.0, row);
-                kin.add_directional_row(self.bodies[usize::from(p.first)].link, &p1, &n, -1.0, row);
-            } else {
-                let b = (item - np) / self.max_obstacles;
-                kin.add_directional_row(self.bodies[b].link, &p1, &n, -1.0, row);
-            }
+            lo[s] = self.fill_row(kin, item as usize, row);
         }
+    }
+
+    /// The row of item `item` (self pair or body–obstacle pair) added into `row` (zeroed by
+    /// the caller); returns its lower bound.
+    fn fill_row(&self, kin: &Kinematics, item: usize, row: &mut [f64]) -> f64 {
+        let st = &self.status[item];
+        let (n, p1, p2) = (st.proximity.normal, st.proximity.p1, st.proximity.p2);
+        let np = self.pairs.len();
+        if item < np {
+            let p = &self.pairs[item];
+            // Ḋ = nᵀ (J₂(p₂) − J₁(p₁)) q̇
+            kin.add_directional_row(self.bodies[usize::from(p.second)].link, &p2, &n, 1.0, row);
+            kin.add_directional_row(self.bodies[usize::from(p.first)].link, &p1, &n, -1.0, row);
+        } else {
+            let b = (item - np) / self.max_obstacles;
+            kin.add_directional_row(self.bodies[b].link, &p1, &n, -1.0, row);
+        }
+        st.lower
     }
 }
 
@@ -383,7 +388,6 @@ impl CollisionModel {
     pub fn write_rows_into(&self, kin: &Kinematics, hqp: &mut crate::solver::Hqp, first: usize) {
         let nv = kin.nv();
         assert_eq!(hqp.n(), nv, "solver variables must be the velocity columns");
-        let np = self.pairs.len();
         for (s, &item) in self.slot_item.iter().enumerate() {
             let j = first + s;
             let row = hqp.row_mut(j);
@@ -392,18 +396,8 @@ impl CollisionModel {
                 hqp.set_bounds(j, f64::NEG_INFINITY, f64::INFINITY);
                 continue;
             }
-            let item = item as usize;
-            let st = &self.status[item];
-            let (n, p1, p2) = (st.proximity.normal, st.proximity.p1, st.proximity.p2);
-            if item < np {
-                let p = &self.pairs[item];
-                kin.add_directional_row(self.bodies[usize::from(p.second)].link, &p2, &n, 1.0, row);
-                kin.add_directional_row(self.bodies[usize::from(p.first)].link, &p1, &n, -1.0, row);
-            } else {
-                let b = (item - np) / self.max_obstacles;
-                kin.add_directional_row(self.bodies[b].link, &p1, &n, -1.0, row);
-            }
-            hqp.set_bounds(j, st.lower, f64::INFINITY);
+            let lower = self.fill_row(kin, item as usize, row);
+            hqp.set_bounds(j, lower, f64::INFINITY);
         }
     }
 }

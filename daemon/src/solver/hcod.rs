@@ -796,11 +796,7 @@ impl Hqp {
                 }
                 for t in ls..le {
                     let j = self.arow[t];
-                    if self.unit_gen[j] != self.generation {
-                        self.unit[j] = unit_column(&self.a[j * s..j * s + n]);
-                        self.unit_gen[j] = self.generation;
-                    }
-                    let u = self.unit[j];
+                    let u = self.unit_of(j);
                     if u != NONE {
                         let (i, av) = (u as usize, self.a[j * s + u as usize]);
                         for c in col..n {
@@ -899,6 +895,16 @@ impl Hqp {
         self.coff[self.p] = col;
     }
 
+    /// Column of row j's only non-zero coefficient (`NONE` if several), counted once per solve.
+    fn unit_of(&mut self, j: usize) -> u32 {
+        if self.unit_gen[j] != self.generation {
+            let (n, s) = (self.n, self.cap.vars);
+            self.unit[j] = unit_column(&self.a[j * s..j * s + n]);
+            self.unit_gen[j] = self.generation;
+        }
+        self.unit[j]
+    }
+
     /// The common coefficient w when slots `ls..le` are the rows `w·x_i` for every variable
     /// exactly once.
     fn identity_weight(&mut self, ls: usize, le: usize) -> Option<f64> {
@@ -907,11 +913,7 @@ impl Hqp {
         let mut w = None;
         for t in ls..le {
             let j = self.arow[t];
-            if self.unit_gen[j] != self.generation {
-                self.unit[j] = unit_column(&self.a[j * s..j * s + n]);
-                self.unit_gen[j] = self.generation;
-            }
-            let u = self.unit[j];
+            let u = self.unit_of(j);
             if u == NONE || self.seen[u as usize] {
                 return None;
             }
