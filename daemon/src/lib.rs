@@ -9,9 +9,10 @@
 //! | [`model`] | URDF reading, the flat kinematic tree, forward kinematics, point Jacobians |
 //! | [`collision`] | capsules, exact signed distances, obstacles, the self-collision matrix, velocity-damper rows |
 //! | [`setup`] | start-up: configuration + URDF → resolved configuration and model |
+//! | [`tasks`] | task kinds (point, orientation, pose, posture, joint limits) as rows of a level |
 //! | [`solver`] | the HCOD hierarchical least-squares solver (equalities and inequalities at every level) |
 //!
-//! Later modules plug into the same types: `tasks` and `control` (the cycle). The runtime
+//! The control cycle (`control`) comes next and plugs into the same types. The runtime
 //! shell (shared-memory channels, real-time thread, timing) lives in the binary.
 //!
 //! Conventions: SI units and radians; frames are named in the docs of every type (world-from-
@@ -23,3 +24,4 @@ pub mod model;
 pub mod offline;
 pub mod setup;
 pub mod solver;
+pub mod tasks;

@@ -1,0 +1,307 @@
+//! Tasks: what a level of the hierarchy asks of the joint velocities q̇, as rows
+//! `lo ≤ a·q̇ ≤ hi` written into a solver level.
+//!
+//! A task has a kind (what it measures), a gain \[1/s\], a target, optional per-row weights
+//! and an optional feed-forward velocity. Equality tasks ask `J q̇ = gain · e + v_ff` (e the
+//! error to the target, J the task Jacobian); inequality tasks bound the same quantity from one
+//! or both sides: a coordinate must stay within `[lo, hi]`, so its rate is bounded by
+//! `gain · (lo − x) + v_ff ≤ J q̇ ≤ gain · (hi − x) + v_ff`.
+//!
+//! Frames: targets, errors and Jacobians are in the world frame; a point task's point is given
+//! in its link's frame. Rates in SI units (m/s, rad/s). Writing rows allocates nothing.
+//!
+//! This module holds the kinds the control cycle builds on first (point position, link
+//! orientation, link pose, joint posture, joint position and velocity limits); the others of
+//! the design (relative pose, gaze, centre of mass) come with the control cycle.
+
+use nalgebra::{IsometryMatrix3, Matrix3, Rotation3, Vector3};
+
+use crate::model::{Kinematics, LinkId};
+
+/// What a task measures.
+#[derive(Debug, Clone, PartialEq)]
+pub enum TaskKind {
+    /// Position of a point fixed in a link (link frame \[m\]); `mask` selects world axes.
+    Position {
+        /// The link.
+        link: LinkId,
+        /// The point in the link frame \[m\].
+        point: Vector3<f64>,
+        /// Which of x, y, z are controlled.
+        mask: [bool; 3],
+    },
+    /// Orientation of a link (3 rows, world axes).
+    Orientation {
+        /// The link.
+        link: LinkId,
+    },
+    /// Position of a point and orientation of its link (6 rows: linear then angular).
+    Pose {
+        /// The link.
+        link: LinkId,
+        /// The point in the link frame \[m\].
+        point: Vector3<f64>,
+    },
+    /// Joint positions towards targets, on the listed velocity columns.
+    Posture {
+        /// Velocity columns (= indices into q for a fixed base).
+        columns: Vec<usize>,
+    },
+    /// Joint position limits as inequality rows on every joint column: the rate that reaches
+    /// the limit in `1/gain` seconds, bounded by the velocity limit, never excluding 0.
+    JointPositionLimits,
+    /// `−v_max ≤ q̇ ≤ v_max` on every joint column.
+    JointVelocityLimits,
+}
+
+/// The target of a task (in world frame; joint values in q order for the posture).
+#[derive(Debug, Clone, PartialEq)]
+pub enum Target {
+    /// A point position \[m\].
+    Position(Vector3<f64>),
+    /// A world-from-link orientation.
+    Orientation(Rotation3<f64>),
+    /// A world-from-link pose (its translation is the point's target).
+    Pose(IsometryMatrix3<f64>),
+    /// Joint values, one per posture column \[rad | m\].
+    Joints(Vec<f64>),
+    /// No target (limit tasks).
+    None,
+}
+
+/// Equality, or bounds on the task coordinates (relative to the target: `lo ≤ x − x* ≤ hi`
+/// per row, ±∞ allowed).
+#[derive(Debug, Clone, PartialEq)]
+pub enum Bounds {
+    /// `J q̇ = gain e + v_ff`.
+    Equality,
+    /// Per-row bounds on the coordinate offset from the target.
+    Range {
+        /// Lower offsets (one per row) \[m | rad\].
+        lo: Vec<f64>,
+        /// Upper offsets (one per row).
+        hi: Vec<f64>,
+    },
+}
+
+/// A task ready for the cycle.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Task {
+    /// What it measures.
+    pub kind: TaskKind,
+    /// Target.
+    pub target: Target,
+    /// Gain \[1/s\] (> 0).
+    pub gain: f64,
+    /// Equality or bounds.
+    pub bounds: Bounds,
+    /// Row weights (one per row; empty: all 1).
+    pub weights: Vec<f64>,
+    /// Feed-forward task velocity (one per row; empty: none) \[m/s | rad/s\].
+    pub feed_forward: Vec<f64>,
+}
+
+/// Why a row set could not be written.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TaskStatus {
+    /// Rows written.
+    Ok,
+    /// The target does not fit the kind (wrong variant or length).
+    BadTarget,
+    /// A non-finite number in the rows or bounds (nothing usable was written: zero rows with
+    /// free bounds instead).
+    NonFinite,
+}
+
+impl Task {
+    /// Rows of this task.
+    pub fn rows(&self, kin: &Kinematics) -> usize {
+        match &self.kind {
+            TaskKind::Position { mask, .. } => mask.iter().filter(|m| **m).count(),
+            TaskKind::Orientation { .. } => 3,
+            TaskKind::Pose { .. } => 6,
+            TaskKind::Posture { columns } => columns.len(),
+            TaskKind::JointPositionLimits | TaskKind::JointVelocityLimits => kin.limits().len(),
+        }
+    }
+
+    /// Write the task's rows into `a` (row-major, `rows × nv`), `lo`, `hi`, at the kinematics'
+    /// current configuration `q`, for a control period `period` \[s\] (limit rows use it).
+    /// `jac` is scratch of `6 × nv` (column-major). Allocates nothing.
+    ///
+    /// # Panics
+    /// If a buffer is shorter than the task needs.
+    pub fn write(
+        &self,
+        kin: &Kinematics,
+        q: &[f64],
+        period: f64,
+        jac: &mut [f64],
+        a: &mut [f64],
+        lo: &mut [f64],
+        hi: &mut [f64],
+    ) -> TaskStatus {
+        let nv = kin.nv();
+        let m = self.rows(kin);
+        a[..m * nv].fill(0.0);
+        // Desired rates (equality) or rate bounds, before weights.
+        let status = self.fill(kin, q, period, jac, a, lo, hi);
+        if status != TaskStatus::Ok {
+            a[..m * nv].fill(0.0);
+            lo[..m].fill(f64::NEG_INFINITY);
+            hi[..m].fill(f64::INFINITY);
+            return status;
+        }
+        for i in 0..m {
+            let w = self.weights.get(i).copied().unwrap_or(1.0);
+            if w != 1.0 {
+                for v in &mut a[i * nv..(i + 1) * nv] {
+                    *v *= w;
+                }
+                lo[i] *= w;
+                hi[i] *= w;
+                if w < 0.0 {
+                    std::mem::swap(&mut lo[i], &mut hi[i]);
+                }
+            }
+        }
+        let finite = a[..m * nv].iter().all(|v| v.is_finite())
+            && lo[..m].iter().zip(&hi[..m]).all(|(l, h)| !l.is_nan() && !h.is_nan() && l <= h);
+        if !finite {
+            a[..m * nv].fill(0.0);
+            lo[..m].fill(f64::NEG_INFINITY);
+            hi[..m].fill(f64::INFINITY);
+            return TaskStatus::NonFinite;
+        }
+        TaskStatus::Ok
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn fill(
+        &self,
+        kin: &Kinematics,
+        q: &[f64],
+        period: f64,
+        jac: &mut [f64],
+        a: &mut [f64],
+        lo: &mut [f64],
+        hi: &mut [f64],
+    ) -> TaskStatus {
+        let nv = kin.nv();
+        let base = nv - kin.limits().len();
+        let qbase = q.len() - kin.limits().len();
+        let ff = |i: usize| self.feed_forward.get(i).copied().unwrap_or(0.0);
+        // Row i asks for rate `err_i` (the error to the target, per second at gain 1).
+        let set_rate = |i: usize, err: f64, lo: &mut [f64], hi: &mut [f64]| match &self.bounds {
+            Bounds::Equality => {
+                let v = self.gain * err + ff(i);
+                lo[i] = v;
+                hi[i] = v;
+            }
+            Bounds::Range { lo: l, hi: h } => {
+                // x − x* = −err; keep it in [l, h]: rate in [g (l + err), g (h + err)].
+                let (lb, ub) = (
+                    l.get(i).copied().unwrap_or(f64::NEG_INFINITY),
+                    h.get(i).copied().unwrap_or(f64::INFINITY),
+                );
+                lo[i] = self.gain * (lb + err) + ff(i);
+                hi[i] = self.gain * (ub + err) + ff(i);
+            }
+        };
+        match (&self.kind, &self.target) {
+            (TaskKind::Position { link, point, mask }, Target::Position(t)) => {
+                let p = kin.point_world(*link, point);
+                kin.point_jacobian_world_slice(*link, &p, jac);
+                let e = t - p;
+                let mut i = 0;
+                for axis in 0..3 {
+                    if mask[axis] {
+                        for c in 0..nv {
+                            a[i * nv + c] = jac[6 * c + axis];
+                        }
+                        set_rate(i, e[axis], lo, hi);
+                        i += 1;
+                    }
+                }
+            }
+            (TaskKind::Orientation { link }, Target::Orientation(t)) => {
+                let e = orientation_error(t.matrix(), kin.link_pose(*link).rotation.matrix());
+                let p = kin.link_pose(*link).translation.vector;
+                kin.point_jacobian_world_slice(*link, &p, jac);
+                for i in 0..3 {
+                    for c in 0..nv {
+                        a[i * nv + c] = jac[6 * c + 3 + i];
+                    }
+                    set_rate(i, e[i], lo, hi);
+                }
+            }
+            (TaskKind::Pose { link, point }, Target::Pose(t)) => {
+                let p = kin.point_world(*link, point);
+                kin.point_jacobian_world_slice(*link, &p, jac);
+                let el = t.translation.vector - p;
+                let ea =
+                    orientation_error(t.rotation.matrix(), kin.link_pose(*link).rotation.matrix());
+                for i in 0..6 {
+                    for c in 0..nv {
+                        a[i * nv + c] = jac[6 * c + i];
+                    }
+                    set_rate(i, if i < 3 { el[i] } else { ea[i - 3] }, lo, hi);
+                }
+            }
+            (TaskKind::Posture { columns }, Target::Joints(t)) => {
+                if t.len() != columns.len() {
+                    return TaskStatus::BadTarget;
+                }
+                for (i, &c) in columns.iter().enumerate() {
+                    if c < base || c >= nv {
+                        return TaskStatus::BadTarget;
+                    }
+                    a[i * nv + c] = 1.0;
+                    set_rate(i, t[i] - q[qbase + c - base], lo, hi);
+                }
+            }
+            (TaskKind::JointPositionLimits, _) => {
+                for (i, l) in kin.limits().iter().enumerate() {
+                    a[i * nv + base + i] = 1.0;
+                    let x = q[qbase + i];
+                    // Reach the limit in 1/gain seconds at most, and not past it in one period;
+                    // 0 always allowed (feasible at rest even outside the range).
+                    let g = self.gain.min(1.0 / period);
+                    let up = (g * (l.upper - x)).min(l.velocity).max(0.0);
+                    let dn = (g * (l.lower - x)).max(-l.velocity).min(0.0);
+                    lo[i] = dn;
+                    hi[i] = up;
+                }
+            }
+            (TaskKind::JointVelocityLimits, _) => {
+                for (i, l) in kin.limits().iter().enumerate() {
+                    a[i * nv + base + i] = 1.0;
+                    lo[i] = -l.velocity;
+                    hi[i] = l.velocity;
+                }
+            }
+            _ => return TaskStatus::BadTarget,
+        }
+        TaskStatus::Ok
+    }
+}
+
+/// Rotation vector (world axes) that turns `current` into `target`: `log(target · currentᵀ)`.
+///
+/// From the skew part and the trace (θ = atan2(sin θ, cos θ)), accurate down to tiny angles,
+/// where an arccos of the trace loses half the digits; near π it falls back to nalgebra's
+/// eigen-axis form.
+pub fn orientation_error(target: &Matrix3<f64>, current: &Matrix3<f64>) -> Vector3<f64> {
+    let r = target * current.transpose();
+    let v = 0.5 * Vector3::new(r[(2, 1)] - r[(1, 2)], r[(0, 2)] - r[(2, 0)], r[(1, 0)] - r[(0, 1)]);
+    let s = v.norm();
+    let c = 0.5 * (r.trace() - 1.0);
+    if c < -0.99 {
+        return Rotation3::from_matrix_unchecked(r).scaled_axis();
+    }
+    let theta = s.atan2(c);
+    if s > 1e-300 { v * (theta / s) } else { v }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,241 @@
+//! Task rows against finite differences, limit rows, bad input.
+
+use hik_config::ConfigSource;
+use nalgebra::{IsometryMatrix3, Rotation3, Vector3};
+
+use super::*;
+use crate::solver::problems::SplitMix64;
+
+fn robot() -> crate::setup::LoadedRobot {
+    crate::setup::load(&ConfigSource::parse("builtin:reem-like")).expect("builtin")
+}
+
+fn random_q(kin: &Kinematics, r: &mut SplitMix64) -> Vec<f64> {
+    kin.limits().iter().map(|l| r.uniform(l.lower.max(-3.0), l.upper.min(3.0))).collect()
+}
+
+struct Buffers {
+    jac: Vec<f64>,
+    a: Vec<f64>,
+    lo: Vec<f64>,
+    hi: Vec<f64>,
+}
+
+fn buffers(nv: usize, m: usize) -> Buffers {
+    Buffers { jac: vec![0.0; 6 * nv], a: vec![0.0; m * nv], lo: vec![0.0; m], hi: vec![0.0; m] }
+}
+
+fn task(kind: TaskKind, target: Target) -> Task {
+    Task {
+        kind,
+        target,
+        gain: 10.0,
+        bounds: Bounds::Equality,
+        weights: vec![],
+        feed_forward: vec![],
+    }
+}
+
+/// For random q, q̇: row·q̇ against the central difference of the task coordinate, and the
+/// equality bound is gain · error.
+#[test]
+fn point_orientation_and_pose_rows_are_the_task_jacobians() {
+    let r0 = robot();
+    let mut kin = r0.kinematics.clone();
+    let nv = kin.nv();
+    let link = kin.link_id("arm_left_7_link").expect("link");
+    let point = Vector3::new(0.02, -0.01, -0.1);
+    let mut r = SplitMix64::new(3);
+    for _ in 0..20 {
+        let q = random_q(&kin, &mut r);
+        let qd: Vec<f64> = (0..nv).map(|_| r.uniform(-1.0, 1.0)).collect();
+        let h = 1e-6;
+        let at = |kin: &mut Kinematics, s: f64| {
+            let qq: Vec<f64> = q.iter().zip(&qd).map(|(a, b)| a + s * h * b).collect();
+            kin.update(&qq);
+            (kin.point_world(link, &point), *kin.link_pose(link).rotation.matrix())
+        };
+        let (p1, r1) = at(&mut kin, 1.0);
+        let (p0, r0m) = at(&mut kin, -1.0);
+        let v = (p1 - p0) / (2.0 * h);
+        let w = orientation_error(&r1, &r0m) / (2.0 * h);
+        kin.update(&q);
+        let target = IsometryMatrix3::from_parts(
+            nalgebra::Translation3::new(0.3, 0.2, 1.0),
+            Rotation3::from_euler_angles(0.1, 0.2, 0.3),
+        );
+        let cases = [
+            (
+                task(
+                    TaskKind::Position { link, point, mask: [true, false, true] },
+                    Target::Position(target.translation.vector),
+                ),
+                vec![v.x, v.z],
+            ),
+            (
+                task(TaskKind::Orientation { link }, Target::Orientation(target.rotation)),
+                vec![w.x, w.y, w.z],
+            ),
+            (
+                task(TaskKind::Pose { link, point }, Target::Pose(target)),
+                vec![v.x, v.y, v.z, w.x, w.y, w.z],
+            ),
+        ];
+        for (t, expect) in cases {
+            let m = t.rows(&kin);
+            let mut b = buffers(nv, m);
+            assert_eq!(
+                t.write(&kin, &q, 1e-3, &mut b.jac, &mut b.a, &mut b.lo, &mut b.hi),
+                TaskStatus::Ok
+            );
+            for i in 0..m {
+                let an: f64 = b.a[i * nv..(i + 1) * nv].iter().zip(&qd).map(|(x, y)| x * y).sum();
+                assert!(
+                    (an - expect[i]).abs() < 1e-6,
+                    "{:?} row {i}: {an} vs FD {}",
+                    t.kind,
+                    expect[i]
+                );
+                assert_eq!(b.lo[i], b.hi[i]);
+            }
+        }
+        // The bound is gain × error: at the target, zero.
+        let p = kin.point_world(link, &point);
+        let t = task(TaskKind::Position { link, point, mask: [true; 3] }, Target::Position(p));
+        let mut b = buffers(nv, 3);
+        t.write(&kin, &q, 1e-3, &mut b.jac, &mut b.a, &mut b.lo, &mut b.hi);
+        assert!(b.lo.iter().all(|v| v.abs() < 1e-12));
+    }
+}
+
+#[test]
+fn joint_limit_rows_contain_zero_and_never_overshoot() {
+    let r0 = robot();
+    let kin = r0.kinematics.clone();
+    let nv = kin.nv();
+    let t = Task {
+        kind: TaskKind::JointPositionLimits,
+        target: Target::None,
+        gain: 50.0,
+        bounds: Bounds::Equality,
+        weights: vec![],
+        feed_forward: vec![],
+    };
+    let dt = 1e-3;
+    let mut r = SplitMix64::new(4);
+    for _ in 0..50 {
+        // Inside, at and beyond the limits.
+        let q: Vec<f64> = kin
+            .limits()
+            .iter()
+            .map(|l| {
+                let (lo, hi) = (l.lower.max(-3.0), l.upper.min(3.0));
+                lo - 0.2 + (hi - lo + 0.4) * r.u()
+            })
+            .collect();
+        let mut b = buffers(nv, nv);
+        assert_eq!(
+            t.write(&kin, &q, dt, &mut b.jac, &mut b.a, &mut b.lo, &mut b.hi),
+            TaskStatus::Ok
+        );
+        for (i, l) in kin.limits().iter().enumerate() {
+            assert!(b.lo[i] <= 0.0 && b.hi[i] >= 0.0, "row {i} excludes 0");
+            assert!(b.hi[i] <= l.velocity && b.lo[i] >= -l.velocity);
+            // One period at the bound does not cross a limit the joint is inside of.
+            if q[i] <= l.upper {
+                assert!(q[i] + b.hi[i] * dt <= l.upper + 1e-12);
+            }
+            if q[i] >= l.lower {
+                assert!(q[i] + b.lo[i] * dt >= l.lower - 1e-12);
+            }
+            assert_eq!(b.a[i * nv + i], 1.0);
+        }
+    }
+}
+
+#[test]
+fn bad_targets_and_non_finite_values_give_free_rows_and_a_status() {
+    let r0 = robot();
+    let kin = r0.kinematics.clone();
+    let nv = kin.nv();
+    let q = vec![0.0; kin.nq()];
+    let link = kin.link_id("head_2_link").expect("link");
+    let mut b = buffers(nv, 6);
+    let wrong = task(TaskKind::Orientation { link }, Target::Position(Vector3::zeros()));
+    assert_eq!(
+        wrong.write(&kin, &q, 1e-3, &mut b.jac, &mut b.a, &mut b.lo, &mut b.hi),
+        TaskStatus::BadTarget
+    );
+    let nan = task(
+        TaskKind::Position { link, point: Vector3::zeros(), mask: [true; 3] },
+        Target::Position(Vector3::new(f64::NAN, 0.0, 0.0)),
+    );
+    assert_eq!(
+        nan.write(&kin, &q, 1e-3, &mut b.jac, &mut b.a, &mut b.lo, &mut b.hi),
+        TaskStatus::NonFinite
+    );
+    assert!(b.a[..3 * nv].iter().all(|v| *v == 0.0));
+    assert!(
+        b.lo[..3].iter().all(|v| *v == f64::NEG_INFINITY)
+            && b.hi[..3].iter().all(|v| *v == f64::INFINITY)
+    );
+    let posture = task(TaskKind::Posture { columns: vec![0, 1] }, Target::Joints(vec![0.0]));
+    assert_eq!(
+        posture.write(&kin, &q, 1e-3, &mut b.jac, &mut b.a, &mut b.lo, &mut b.hi),
+        TaskStatus::BadTarget
+    );
+}
+
+#[test]
+fn inequality_bounds_keep_the_coordinate_in_its_range() {
+    // "Hand below a plane": z − z* ≤ 0 with z* the plane height; above the plane the rate must
+    // be downwards, below it any upward rate that reaches the plane in 1/gain seconds.
+    let r0 = robot();
+    let mut kin = r0.kinematics.clone();
+    let nv = kin.nv();
+    let q = vec![0.2; kin.nq()];
+    kin.update(&q);
+    let link = kin.link_id("arm_right_7_link").expect("link");
+    let z = kin.point_world(link, &Vector3::zeros()).z;
+    for (plane, sign) in [(z - 0.1, -1.0), (z + 0.1, 1.0)] {
+        let t = Task {
+            kind: TaskKind::Position { link, point: Vector3::zeros(), mask: [false, false, true] },
+            target: Target::Position(Vector3::new(0.0, 0.0, plane)),
+            gain: 5.0,
+            bounds: Bounds::Range { lo: vec![f64::NEG_INFINITY], hi: vec![0.0] },
+            weights: vec![],
+            feed_forward: vec![],
+        };
+        let mut b = buffers(nv, 1);
+        assert_eq!(
+            t.write(&kin, &q, 1e-3, &mut b.jac, &mut b.a, &mut b.lo, &mut b.hi),
+            TaskStatus::Ok
+        );
+        assert_eq!(b.lo[0], f64::NEG_INFINITY);
+        assert!((b.hi[0] - 5.0 * (plane - z)).abs() < 1e-12 && b.hi[0] * sign > 0.0);
+    }
+}
+
+#[test]
+fn orientation_error_is_the_rotation_vector_at_every_angle() {
+    let mut r = SplitMix64::new(8);
+    for k in 0..500 {
+        let axis = Vector3::new(r.uniform(-1.0, 1.0), r.uniform(-1.0, 1.0), r.uniform(-1.0, 1.0))
+            .normalize();
+        let angle = match k % 3 {
+            0 => r.uniform(1e-12, 1e-6),
+            1 => r.uniform(0.0, 3.0),
+            _ => r.uniform(3.0, std::f64::consts::PI - 1e-5),
+        };
+        let w = axis * angle;
+        let rot = Rotation3::new(w);
+        let cur = Rotation3::from_euler_angles(
+            r.uniform(-3.0, 3.0),
+            r.uniform(-1.5, 1.5),
+            r.uniform(-3.0, 3.0),
+        );
+        let target = rot * cur;
+        let e = orientation_error(target.matrix(), cur.matrix());
+        assert!((e - w).norm() <= 1e-9 * angle.max(1e-3), "angle {angle}: {e} vs {w}");
+    }
+}
