@@ -7,12 +7,13 @@
 //! | module | what |
 //! |---|---|
 //! | [`model`] | URDF reading, the flat kinematic tree, forward kinematics, point Jacobians |
+//! | [`control`] | the cycle without IPC: state → kinematics → distances → rows → solve → clamped command |
 //! | [`collision`] | capsules, exact signed distances, obstacles, the self-collision matrix, velocity-damper rows |
 //! | [`setup`] | start-up: configuration + URDF → resolved configuration and model |
 //! | [`tasks`] | task kinds (point, orientation, pose, posture, joint limits) as rows of a level |
 //! | [`solver`] | the HCOD hierarchical least-squares solver (equalities and inequalities at every level) |
 //!
-//! The control cycle (`control`) comes next and plugs into the same types. The runtime
+//! The runtime shell (channels, timing, service) comes next and calls [`control`]. The runtime
 //! shell (shared-memory channels, real-time thread, timing) lives in the binary.
 //!
 //! Conventions: SI units and radians; frames are named in the docs of every type (world-from-
@@ -20,6 +21,7 @@
 #![deny(unsafe_code)]
 
 pub mod collision;
+pub mod control;
 pub mod model;
 pub mod offline;
 pub mod setup;
