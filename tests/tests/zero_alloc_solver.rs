@@ -2,22 +2,12 @@
 //! cold and warm, on anchor-like problems (box + one-sided + double-bounded rows at level 1,
 //! two 6-row tasks, a posture level) that change every cycle.
 
+use hik_daemon::solver::problems::SplitMix64;
 use hik_daemon::solver::{Capacity, Hqp, Settings, SolveStatus};
 use hik_tests::alloc::{Counting, allocations_in};
 
 #[global_allocator]
 static ALLOC: Counting = Counting;
-
-struct Rng(u64);
-impl Rng {
-    fn u(&mut self) -> f64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        ((z ^ (z >> 31)) >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
-    }
-}
 
 fn fill(h: &mut Hqp, base: &[Vec<f64>], t: f64, row: &mut [f64]) {
     let n = h.n();
@@ -42,7 +32,7 @@ fn fill(h: &mut Hqp, base: &[Vec<f64>], t: f64, row: &mut [f64]) {
 #[test]
 fn solve_allocates_nothing() {
     let n = 30;
-    let mut rng = Rng(42);
+    let mut rng = SplitMix64::new(42);
     // Rows: 20 inequalities, 2 × 6 task rows, 30 posture rows; the last column is the target.
     let mut base = Vec::new();
     for j in 0..62 {

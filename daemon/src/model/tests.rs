@@ -10,33 +10,18 @@ use super::*;
 
 const MIXED: &str = include_str!("../../../tests/data/mixed_joints.urdf");
 
-/// SplitMix64, the generator of the anchor problem (NOTES.md §4.1).
-struct Rng(u64);
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    fn u(&mut self) -> f64 {
-        (self.next() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
-    }
-    fn range(&mut self, a: f64, b: f64) -> f64 {
-        a + (b - a) * self.u()
-    }
-}
+/// The anchor problem's SplitMix64 (NOTES.md §4.1).
+type Rng = crate::solver::problems::SplitMix64;
 
 fn random_q(kin: &Kinematics, rng: &mut Rng) -> Vec<f64> {
-    kin.limits().iter().map(|l| rng.range(l.lower.max(-3.1), l.upper.min(3.1))).collect()
+    kin.limits().iter().map(|l| rng.uniform(l.lower.max(-3.1), l.upper.min(3.1))).collect()
 }
 
 fn random_pose(rng: &mut Rng) -> IsometryMatrix3<f64> {
-    let axis = Vector3::new(rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), rng.range(-1.0, 1.0));
+    let axis = Vector3::new(rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0));
     IsometryMatrix3::from_parts(
-        Translation3::new(rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), rng.range(-1.0, 1.0)),
-        Rotation3::new(axis * rng.range(0.0, 1.0)),
+        Translation3::new(rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0)),
+        Rotation3::new(axis * rng.uniform(0.0, 1.0)),
     )
 }
 
@@ -104,7 +89,11 @@ fn all_link_points(kin: &Kinematics, rng: &mut Rng) -> Vec<(LinkId, Vector3<f64>
         .map(|l| {
             (
                 LinkId(l as u16),
-                Vector3::new(rng.range(-0.1, 0.1), rng.range(-0.1, 0.1), rng.range(-0.1, 0.1)),
+                Vector3::new(
+                    rng.uniform(-0.1, 0.1),
+                    rng.uniform(-0.1, 0.1),
+                    rng.uniform(-0.1, 0.1),
+                ),
             )
         })
         .collect()
@@ -116,7 +105,7 @@ fn jacobians_match_finite_differences_on_embedded_robots() {
         let loaded =
             crate::setup::load(&ConfigSource::parse(&format!("builtin:{name}"))).expect("loads");
         let mut kin = loaded.kinematics;
-        let mut rng = Rng(11);
+        let mut rng = Rng::new(11);
         for _ in 0..20 {
             let q = random_q(&kin, &mut rng);
             let pts = all_link_points(&kin, &mut rng);
@@ -135,7 +124,7 @@ fn jacobians_match_finite_differences_with_floating_base() {
         &ModelSpec::all_movable(&loaded.description, MimicMode::Coupled, true),
     );
     assert_eq!(kin.nv(), 24);
-    let mut rng = Rng(5);
+    let mut rng = Rng::new(5);
     for _ in 0..10 {
         let q = random_q(&kin, &mut rng);
         let root = random_pose(&mut rng);
@@ -150,7 +139,7 @@ fn mixed_joints_match_finite_differences_coupled_and_independent() {
     let desc = RobotDescription::from_str(MIXED, "mixed_joints.urdf").expect("parses");
     for mode in [MimicMode::Coupled, MimicMode::Independent] {
         let mut kin = Kinematics::new(&desc, &ModelSpec::all_movable(&desc, mode, false));
-        let mut rng = Rng(3);
+        let mut rng = Rng::new(3);
         for _ in 0..20 {
             let q = random_q(&kin, &mut rng);
             let pts = all_link_points(&kin, &mut rng);
@@ -172,7 +161,7 @@ fn coupled_mimic_equals_independent_model_with_consistent_positions() {
     let ic = |k: &Kinematics, n: &str| k.joint_names().iter().position(|j| j == n).expect("joint");
     let (a_c, a_i, b_i) =
         (ic(&coupled, "finger_a"), ic(&indep, "finger_a"), ic(&indep, "finger_b"));
-    let mut rng = Rng(9);
+    let mut rng = Rng::new(9);
     let mut jc = Matrix6xX::zeros(coupled.nv());
     let mut ji = Matrix6xX::zeros(indep.nv());
     for _ in 0..20 {
@@ -309,7 +298,7 @@ fn subtree_reindexes_and_lists_the_rest() {
     // The subtree's FK equals the full model's, seen from the new root.
     let mut kf = Kinematics::new(full, &ModelSpec::all_movable(full, MimicMode::Coupled, false));
     let mut ks = Kinematics::new(&sub, &ModelSpec::all_movable(&sub, MimicMode::Coupled, false));
-    let mut rng = Rng(1);
+    let mut rng = Rng::new(1);
     let qf = random_q(&kf, &mut rng);
     kf.update(&qf);
     let qs: Vec<f64> = ks
