@@ -221,3 +221,42 @@ impl CollisionMatrixFile {
         })
     }
 }
+
+/// `[control]`: the stack around the clients' tasks.
+///
+/// ```toml
+/// [control]
+/// max-tasks = 32            # client task slots (at least 32)
+/// posture-gain = 1.0        # [1/s]: the lowest level, q̇ = gain (q_ref − q)
+///
+/// [control.posture]         # reference joint positions [rad | m]; default 0 clamped into
+/// arm_left_4_joint = -0.5   # the limits
+/// ```
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(default, deny_unknown_fields, rename_all = "kebab-case")]
+#[non_exhaustive]
+pub struct ControlSection {
+    /// Client task slots. Default 32.
+    pub max_tasks: usize,
+    /// Posture gain \[1/s\]. Default 1.
+    pub posture_gain: f64,
+    /// Posture reference by controlled joint name \[rad | m\].
+    pub posture: std::collections::BTreeMap<String, f64>,
+}
+
+impl Default for ControlSection {
+    fn default() -> Self {
+        Self { max_tasks: 32, posture_gain: 1.0, posture: Default::default() }
+    }
+}
+
+/// The resolved `[control]` section.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ResolvedControl {
+    /// Client task slots (≥ 32).
+    pub max_tasks: usize,
+    /// Posture gain \[1/s\] (> 0).
+    pub posture_gain: f64,
+    /// Posture reference, one per controlled joint, in q order, inside the limits.
+    pub posture_reference: Vec<f64>,
+}

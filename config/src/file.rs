@@ -45,6 +45,8 @@ pub struct ConfigFile {
     pub robot: RobotSection,
     /// Collision avoidance (see [`crate::collision`]).
     pub collision: crate::collision::CollisionSection,
+    /// The stack around the clients' tasks (see [`crate::collision::ControlSection`]).
+    pub control: crate::collision::ControlSection,
 }
 
 impl Default for ConfigFile {
@@ -53,6 +55,7 @@ impl Default for ConfigFile {
             rate_hz: DEFAULT_RATE_HZ,
             robot: RobotSection::default(),
             collision: crate::collision::CollisionSection::default(),
+            control: crate::collision::ControlSection::default(),
         }
     }
 }

@@ -401,6 +401,7 @@ pub fn resolve(
     }
 
     let collision = resolve_collision(&file.collision, facts, &mut s);
+    let control = resolve_control(&file.control, &joints, &mut s);
 
     if !s.errors.is_empty() {
         return Err(ConfigErrors(s.errors));
@@ -409,6 +410,7 @@ pub fn resolve(
         rate_hz: rate,
         period_s: 1.0 / rate,
         collision,
+        control,
         robot: ResolvedRobot {
             root,
             floating_base: r.floating_base,
@@ -539,5 +541,60 @@ fn resolve_collision(
         max_rows: c.max_rows,
         max_obstacles: c.max_obstacles,
         matrix: c.matrix.clone(),
+    }
+}
+
+/// Fewest client task slots (issue 5: at least 32).
+pub const MIN_TASK_SLOTS: usize = 32;
+
+fn resolve_control(
+    c: &crate::collision::ControlSection,
+    joints: &[ControlledJoint],
+    s: &mut Sink<'_>,
+) -> crate::collision::ResolvedControl {
+    if !(MIN_TASK_SLOTS..=MAX_COLLISION_CAPACITY).contains(&c.max_tasks) {
+        s.push(
+            "control.max-tasks",
+            K::OutOfRange {
+                value: c.max_tasks as f64,
+                expected: format!("{MIN_TASK_SLOTS} to {MAX_COLLISION_CAPACITY} task slots"),
+            },
+        );
+    }
+    if !(c.posture_gain.is_finite() && c.posture_gain > 0.0 && c.posture_gain <= 1e4) {
+        s.push(
+            "control.posture-gain",
+            K::OutOfRange { value: c.posture_gain, expected: "a gain in (0, 10000] 1/s".into() },
+        );
+    }
+    let mut reference: Vec<f64> =
+        joints.iter().map(|j| 0f64.clamp(j.limits.lower, j.limits.upper)).collect();
+    for (name, &v) in &c.posture {
+        let key = format!("control.posture.{name}");
+        match joints.iter().position(|j| &j.name == name) {
+            None => s.push(key, K::Urdf(format!("\"{name}\" is not a controlled joint"))),
+            Some(i) => {
+                let l = &joints[i].limits;
+                if v.is_finite() && v >= l.lower && v <= l.upper {
+                    reference[i] = v;
+                } else {
+                    s.push(
+                        key,
+                        K::OutOfRange {
+                            value: v,
+                            expected: format!(
+                                "a position within the joint's limits [{}, {}]",
+                                l.lower, l.upper
+                            ),
+                        },
+                    );
+                }
+            }
+        }
+    }
+    crate::collision::ResolvedControl {
+        max_tasks: c.max_tasks,
+        posture_gain: c.posture_gain,
+        posture_reference: reference,
     }
 }

@@ -117,4 +117,6 @@ pub struct ResolvedConfig {
     pub robot: ResolvedRobot,
     /// Collision avoidance.
     pub collision: crate::collision::ResolvedCollision,
+    /// The stack around the clients' tasks.
+    pub control: crate::collision::ResolvedControl,
 }

@@ -144,3 +144,43 @@ radius = 0.1
     assert!(errs.iter().all(|e| e.file == "bad.toml"));
     assert!(errs[1].to_string().contains("mimics \"j1\""));
 }
+
+#[test]
+fn collision_and_control_sections_resolve_with_defaults_and_refuse_bad_values() {
+    let ok = parse_str("[control.posture]\nj1 = 0.5\n", "c.toml").expect("parses");
+    let r = resolve(&ok, "c.toml", &facts()).expect("resolves");
+    assert_eq!(r.control.max_tasks, 32);
+    assert_eq!(r.control.posture_reference.len(), r.robot.joints.len());
+    assert_eq!(r.control.posture_reference[0], 0.5);
+    assert_eq!(r.collision.defaults.safety_distance, 0.03);
+    let text = r#"
+[collision]
+safety-distance = 0.2
+influence-distance = 0.1
+approach-speed = -1.0
+[[collision.override]]
+links1 = ["l1", "nowhere"]
+links2 = []
+[control]
+max-tasks = 4
+posture-gain = 0.0
+[control.posture]
+j1 = 7.0
+j9 = 0.0
+"#;
+    let f = parse_str(text, "bad.toml").expect("parses");
+    let errs = resolve(&f, "bad.toml", &facts()).expect_err("refused").0;
+    let keys: Vec<_> = errs.iter().map(|e| e.key.as_str()).collect();
+    for k in [
+        "collision.approach-speed",
+        "collision.influence-distance",
+        "collision.override[0].links1[1]",
+        "collision.override[0].links2",
+        "control.max-tasks",
+        "control.posture-gain",
+        "control.posture.j1",
+        "control.posture.j9",
+    ] {
+        assert!(keys.contains(&k), "no error at {k}: {keys:?}");
+    }
+}

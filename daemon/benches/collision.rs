@@ -28,13 +28,14 @@ fn main() {
 
 fn q_inside(robot: &LoadedRobot) -> Vec<f64> {
     let kin = &robot.kinematics;
-    let base = if kin.floating_base() { 7 } else { 0 };
-    let mut q = vec![0.0; kin.nq()];
-    for (i, l) in kin.limits().iter().enumerate() {
-        let (lo, hi) = (l.lower.max(-3.0), l.upper.min(3.0));
-        q[base + i] = lo + (hi - lo) * (0.3 + 0.4 * ((i as f64 * 0.618).fract()));
-    }
-    q
+    kin.limits()
+        .iter()
+        .enumerate()
+        .map(|(i, l)| {
+            let (lo, hi) = (l.lower.max(-3.0), l.upper.min(3.0));
+            lo + (hi - lo) * (0.3 + 0.4 * ((i as f64 * 0.618).fract()))
+        })
+        .collect()
 }
 
 fn talos() -> Option<(LoadedRobot, Vec<SelfPair>)> {

@@ -173,6 +173,11 @@ impl LoadedRobot {
                 cap.name, d.links[cap.link].name, cap.a, cap.b, cap.radius
             );
         }
+        let _ = writeln!(
+            s,
+            "control: {} client task slots, posture gain {} 1/s towards {:?}",
+            c.control.max_tasks, c.control.posture_gain, c.control.posture_reference
+        );
         let col = &c.collision;
         let v = &col.defaults;
         let _ = writeln!(

@@ -245,3 +245,28 @@ fn merged_hand_capsule_contains_the_fingers() {
     }
     assert_eq!(fingers, 7);
 }
+
+/// The generator on a floating-base configuration (q holds only the joints; the base is posed
+/// apart): the same pairs as with a fixed base.
+#[test]
+fn collision_matrix_with_a_floating_base() {
+    let dir = hik_tests::TempDir::new("matrix-floating");
+    let text = hik_config::builtin::default_robot()
+        .config
+        .replace("[robot]\n", "[robot]\nfloating-base = true\n");
+    let text = text.replace("matrix = \"reem-like.collision.toml\"\n", "");
+    let cfg = dir.path().join("floating.toml");
+    std::fs::write(&cfg, text).expect("write");
+    let o = hik_tests::run_hikd([
+        "collision-matrix".as_ref(),
+        "--robot".as_ref(),
+        cfg.as_os_str(),
+        "--samples".as_ref(),
+        "10000".as_ref(),
+        "--seed".as_ref(),
+        "1".as_ref(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let report = stderr(&o);
+    assert!(report.contains("9 links with capsules, 36 pairs, 18 excluded"), "{report}");
+}

@@ -216,14 +216,10 @@ pub fn generate(robot: &LoadedRobot, opts: &MatrixOptions) -> Result<MatrixRepor
             (lo, hi)
         })
         .collect();
-    let nq = kin.nq();
-    let base = if kin.floating_base() { 7 } else { 0 };
-    let mut q = vec![0.0; nq];
-    if base == 7 {
-        q[6] = 1.0; // identity base orientation (quaternion w), origin at 0
-    }
+    // q holds the controlled joints only (a floating base is posed apart: identity here).
+    let mut q = vec![0.0; kin.nq()];
     for (i, (lo, hi)) in limits.iter().enumerate() {
-        q[base + i] = 0f64.clamp(*lo, *hi);
+        q[i] = 0f64.clamp(*lo, *hi);
     }
     kin.update(&q);
     let at_default = colliding(&kin, &mut world);
@@ -231,7 +227,7 @@ pub fn generate(robot: &LoadedRobot, opts: &MatrixOptions) -> Result<MatrixRepor
     let mut r = SplitMix64::new(opts.seed);
     for _ in 0..opts.samples {
         for (i, (lo, hi)) in limits.iter().enumerate() {
-            q[base + i] = r.uniform(*lo, *hi);
+            q[i] = r.uniform(*lo, *hi);
         }
         kin.update(&q);
         for (h, c) in hits.iter_mut().zip(colliding(&kin, &mut world)) {

@@ -121,6 +121,24 @@ impl Controller {
         }
     }
 
+    /// The controller the configuration describes: its collision model (with the configured
+    /// matrix), `control.max-tasks` slots, the posture reference and gain.
+    ///
+    /// # Errors
+    /// A collision matrix naming links the robot lacks.
+    pub fn from_robot(
+        robot: &LoadedRobot,
+    ) -> Result<Self, crate::collision::setup::CollisionSetupError> {
+        let c = &robot.config.control;
+        Ok(Self::new(
+            robot,
+            crate::collision::setup::model(robot)?,
+            c.max_tasks,
+            c.posture_reference.clone(),
+            c.posture_gain,
+        ))
+    }
+
     /// Add a client task at client level `level` (0: right below collision avoidance). Not
     /// for the real-time thread: the task was built (and allocated) by the caller.
     ///

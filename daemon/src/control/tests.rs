@@ -108,3 +108,15 @@ fn push_refuses_bad_levels_shapes_gains_and_full_slots() {
     assert!(c.push(0, posture(vec![0], 1.0)).is_ok());
     assert_eq!(c.push(1, posture(vec![1], 1.0)), Err(PushError::TooManyTasks));
 }
+
+#[test]
+fn the_configured_controller_runs() {
+    let robot = crate::setup::load(&ConfigSource::parse("builtin:reem-like")).expect("builtin");
+    let mut c = Controller::from_robot(&robot).expect("controller");
+    let (nq, nv) = (robot.kinematics.nq(), robot.kinematics.nv());
+    let mut cmd = vec![0.0; nv];
+    let f = c.step(&vec![0.3; nq], &mut cmd);
+    assert!(!f.hold && cmd.iter().all(|v| v.is_finite()));
+    // The posture pulls towards the reference (0): every joint moves back.
+    assert!(cmd.iter().any(|v| *v < 0.0));
+}
