@@ -118,6 +118,17 @@ mod rows {
         crate::setup::load(&ConfigSource::parse("builtin:reem-like")).expect("builtin")
     }
 
+    /// The robot's self pairs with a 10 m influence distance (every pair active), no
+    /// obstacles, `slots` row slots.
+    pub(super) fn wide_model(robot: &crate::setup::LoadedRobot, slots: usize) -> CollisionModel {
+        let wide = DamperParams { influence_distance: 10.0, ..DamperParams::default() };
+        let mut pairs = setup::self_pairs(robot, None).expect("pairs");
+        for p in &mut pairs {
+            p.params = wide;
+        }
+        CollisionModel::new(setup::bodies(robot), pairs, 0, wide, slots)
+    }
+
     fn random_q(kin: &crate::model::Kinematics, r: &mut SplitMix64) -> Vec<f64> {
         kin.limits().iter().map(|l| r.uniform(l.lower.max(-3.0), l.upper.min(3.0))).collect()
     }
@@ -128,14 +139,9 @@ mod rows {
     fn damper_rows_match_finite_differences_of_the_distance() {
         let robot = loaded();
         let mut kin = robot.kinematics.clone();
-        let wide = DamperParams { influence_distance: 10.0, ..DamperParams::default() };
-        let mut pairs = setup::self_pairs(&robot, None).expect("pairs");
-        for p in &mut pairs {
-            p.params = wide;
-        }
-        let np = pairs.len();
+        let np = setup::self_pairs(&robot, None).expect("pairs").len();
         assert!(np > 20, "{np} pairs");
-        let mut m = CollisionModel::new(setup::bodies(&robot), pairs, 0, wide, np);
+        let mut m = wide_model(&robot, np);
         let nv = kin.nv();
         let (mut rows, mut lo, mut hi) = (vec![0.0; np * nv], vec![0.0; np], vec![0.0; np]);
         let mut r = SplitMix64::new(21);
@@ -223,13 +229,8 @@ mod rows {
     fn slots_go_to_the_nearest_pairs_and_stay() {
         let robot = loaded();
         let mut kin = robot.kinematics.clone();
-        let wide = DamperParams { influence_distance: 10.0, ..DamperParams::default() };
-        let mut pairs = setup::self_pairs(&robot, None).expect("pairs");
-        for p in &mut pairs {
-            p.params = wide;
-        }
-        let np = pairs.len();
-        let mut m = CollisionModel::new(setup::bodies(&robot), pairs, 0, wide, 5);
+        let np = setup::self_pairs(&robot, None).expect("pairs").len();
+        let mut m = wide_model(&robot, 5);
         kin.update(&vec![0.0; kin.nq()]);
         let c = m.update(&kin);
         assert_eq!((c.active as usize, c.rows, c.dropped as usize), (np, 5, np - 5));
@@ -298,13 +299,8 @@ fn rows_go_straight_into_a_solver_level() {
     use crate::solver::{Capacity, Hqp, Settings};
     let robot = crate::setup::load(&ConfigSource::parse("builtin:reem-like")).expect("builtin");
     let mut kin = robot.kinematics.clone();
-    let wide = DamperParams { influence_distance: 10.0, ..DamperParams::default() };
-    let mut pairs = setup::self_pairs(&robot, None).expect("pairs");
-    for p in &mut pairs {
-        p.params = wide;
-    }
     let slots = 8;
-    let mut m = CollisionModel::new(setup::bodies(&robot), pairs, 0, wide, slots);
+    let mut m = rows::wide_model(&robot, slots);
     kin.update(&vec![0.1; kin.nq()]);
     m.update(&kin);
     let nv = kin.nv();

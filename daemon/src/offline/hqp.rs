@@ -116,9 +116,7 @@ fn parse(file: &str, doc: &Value) -> Result<(bool, Vec<Problem>), OfflineError> 
 /// # Errors
 /// Unreadable or ill-formed input.
 pub fn run(path: &Path) -> Result<Value, OfflineError> {
-    let file = path.display().to_string();
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| OfflineError::Io { file: file.clone(), reason: e.to_string() })?;
+    let (text, file) = super::read_input(path)?;
     run_str(&text, &file)
 }
 
@@ -127,8 +125,7 @@ pub fn run(path: &Path) -> Result<Value, OfflineError> {
 /// # Errors
 /// See [`run`].
 pub fn run_str(text: &str, file: &str) -> Result<Value, OfflineError> {
-    let doc: Value =
-        serde_json::from_str(text).map_err(|e| err(file, "$", format!("not JSON: {e}")))?;
+    let doc = super::json_doc(text, file)?;
     let (sequence, problems) = parse(file, &doc)?;
     let cap = Capacity {
         vars: problems.iter().map(|p| p.n).max().unwrap_or(1),

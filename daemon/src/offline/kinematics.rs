@@ -101,9 +101,7 @@ fn point_json(
 /// # Errors
 /// Unreadable or ill-formed input, an unknown URDF, names the URDF lacks.
 pub fn run(path: &Path, robots_dir: &Path) -> Result<Value, OfflineError> {
-    let file = path.display().to_string();
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| OfflineError::Io { file: file.clone(), reason: e.to_string() })?;
+    let (text, file) = super::read_input(path)?;
     run_str(&text, &file, robots_dir)
 }
 

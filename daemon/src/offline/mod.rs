@@ -6,6 +6,19 @@ pub mod fit;
 pub mod hqp;
 pub mod kinematics;
 
+/// The text of an input file and how errors name it.
+pub(crate) fn read_input(path: &std::path::Path) -> Result<(String, String), OfflineError> {
+    let file = path.display().to_string();
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| OfflineError::Io { file: file.clone(), reason: e.to_string() })?;
+    Ok((text, file))
+}
+
+/// JSON text as a document, or an input error at `$`.
+pub(crate) fn json_doc(text: &str, file: &str) -> Result<serde_json::Value, OfflineError> {
+    serde_json::from_str(text).map_err(|e| input_err(file, "$", format!("not JSON: {e}")))
+}
+
 /// An [`OfflineError::Input`] for `file` at JSON path `key`.
 pub(crate) fn input_err(
     file: &str,

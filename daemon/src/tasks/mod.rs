@@ -147,9 +147,7 @@ impl Task {
         // Desired rates (equality) or rate bounds, before weights.
         let status = self.fill(kin, q, period, jac, a, lo, hi);
         if status != TaskStatus::Ok {
-            a[..m * nv].fill(0.0);
-            lo[..m].fill(f64::NEG_INFINITY);
-            hi[..m].fill(f64::INFINITY);
+            free_rows(&mut a[..m * nv], &mut lo[..m], &mut hi[..m]);
             return status;
         }
         for i in 0..m {
@@ -168,9 +166,7 @@ impl Task {
         let finite = a[..m * nv].iter().all(|v| v.is_finite())
             && lo[..m].iter().zip(&hi[..m]).all(|(l, h)| !l.is_nan() && !h.is_nan() && l <= h);
         if !finite {
-            a[..m * nv].fill(0.0);
-            lo[..m].fill(f64::NEG_INFINITY);
-            hi[..m].fill(f64::INFINITY);
+            free_rows(&mut a[..m * nv], &mut lo[..m], &mut hi[..m]);
             return TaskStatus::NonFinite;
         }
         TaskStatus::Ok
@@ -284,6 +280,13 @@ impl Task {
         }
         TaskStatus::Ok
     }
+}
+
+/// Rows that ask nothing: zero coefficients, infinite bounds (the solver never activates them).
+fn free_rows(a: &mut [f64], lo: &mut [f64], hi: &mut [f64]) {
+    a.fill(0.0);
+    lo.fill(f64::NEG_INFINITY);
+    hi.fill(f64::INFINITY);
 }
 
 /// Rotation vector (world axes) that turns `current` into `target`: `log(target · currentᵀ)`.
