@@ -47,6 +47,8 @@ pub struct ConfigFile {
     pub collision: crate::collision::CollisionSection,
     /// The stack around the clients' tasks (see [`crate::collision::ControlSection`]).
     pub control: crate::collision::ControlSection,
+    /// How `hikd run` names its services and runs its cycle (see [`crate::daemon`]).
+    pub daemon: crate::daemon::DaemonSection,
 }
 
 impl Default for ConfigFile {
@@ -56,6 +58,7 @@ impl Default for ConfigFile {
             robot: RobotSection::default(),
             collision: crate::collision::CollisionSection::default(),
             control: crate::collision::ControlSection::default(),
+            daemon: crate::daemon::DaemonSection::default(),
         }
     }
 }

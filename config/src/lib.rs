@@ -19,6 +19,7 @@
 
 pub mod builtin;
 pub mod collision;
+pub mod daemon;
 pub mod error;
 pub mod facts;
 pub mod file;

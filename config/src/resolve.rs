@@ -402,6 +402,7 @@ pub fn resolve(
 
     let collision = resolve_collision(&file.collision, facts, &mut s);
     let control = resolve_control(&file.control, &joints, &mut s);
+    let daemon = resolve_daemon(&file.daemon, file_name, rate, &mut s);
 
     if !s.errors.is_empty() {
         return Err(ConfigErrors(s.errors));
@@ -411,6 +412,7 @@ pub fn resolve(
         period_s: 1.0 / rate,
         collision,
         control,
+        daemon,
         robot: ResolvedRobot {
             root,
             floating_base: r.floating_base,
@@ -552,12 +554,15 @@ fn resolve_control(
     joints: &[ControlledJoint],
     s: &mut Sink<'_>,
 ) -> crate::collision::ResolvedControl {
-    if !(MIN_TASK_SLOTS..=MAX_COLLISION_CAPACITY).contains(&c.max_tasks) {
+    if !(MIN_TASK_SLOTS..=hik_shm_types::MAX_TASKS).contains(&c.max_tasks) {
         s.push(
             "control.max-tasks",
             K::OutOfRange {
                 value: c.max_tasks as f64,
-                expected: format!("{MIN_TASK_SLOTS} to {MAX_COLLISION_CAPACITY} task slots"),
+                expected: format!(
+                    "{MIN_TASK_SLOTS} to {} task slots (the task list message's size)",
+                    hik_shm_types::MAX_TASKS
+                ),
             },
         );
     }
@@ -596,5 +601,81 @@ fn resolve_control(
         max_tasks: c.max_tasks,
         posture_gain: c.posture_gain,
         posture_reference: reference,
+    }
+}
+
+fn resolve_daemon(
+    d: &crate::daemon::DaemonSection,
+    file_name: &str,
+    rate: f64,
+    s: &mut Sink<'_>,
+) -> crate::daemon::ResolvedDaemon {
+    use crate::daemon::{default_name, valid_service_component};
+    let name = d.name.clone().unwrap_or_else(|| default_name(file_name));
+    if !valid_service_component(&name) {
+        s.push(
+            "daemon.name",
+            K::Syntax(format!(
+                "\"{name}\" cannot be part of a service name: use 1 to 48 of A-Z a-z 0-9 _ - ."
+            )),
+        );
+    }
+    if !d.service_prefix.split('/').all(valid_service_component) {
+        s.push(
+            "daemon.service-prefix",
+            K::Syntax(format!(
+                "\"{}\" cannot start a service name: '/'-separated parts of A-Z a-z 0-9 _ - .",
+                d.service_prefix
+            )),
+        );
+    }
+    if d.priority > 99 {
+        s.push(
+            "daemon.priority",
+            K::OutOfRange {
+                value: f64::from(d.priority),
+                expected: "a SCHED_FIFO priority 1 to 99, or 0 for SCHED_OTHER".into(),
+            },
+        );
+    }
+    if let Some(&c) = d.cpus.iter().find(|&&c| c >= 1024) {
+        s.push(
+            "daemon.cpus",
+            K::OutOfRange { value: c as f64, expected: "CPU numbers below 1024".into() },
+        );
+    }
+    if !(1..=1000).contains(&d.stale_after_periods) {
+        s.push(
+            "daemon.stale-after-periods",
+            K::OutOfRange {
+                value: f64::from(d.stale_after_periods),
+                expected: "1 to 1000 periods".into(),
+            },
+        );
+    }
+    let status_ok = d.status_rate_hz.is_finite() && d.status_rate_hz > 0.0;
+    if !status_ok || (rate.is_finite() && d.status_rate_hz > rate) {
+        s.push(
+            "daemon.status-rate-hz",
+            K::OutOfRange {
+                value: d.status_rate_hz,
+                expected: format!("a rate in (0, {rate}] Hz (at most the control rate)"),
+            },
+        );
+    }
+    let every = if status_ok && rate.is_finite() {
+        (rate / d.status_rate_hz).round().max(1.0) as u32
+    } else {
+        1
+    };
+    crate::daemon::ResolvedDaemon {
+        name,
+        service_prefix: d.service_prefix.clone(),
+        priority: d.priority,
+        cpus: d.cpus.clone(),
+        lock_memory: d.lock_memory,
+        stale_after_periods: d.stale_after_periods,
+        status_every: every,
+        warm_up_cycles: d.warm_up_cycles,
     }
 }

@@ -119,4 +119,6 @@ pub struct ResolvedConfig {
     pub collision: crate::collision::ResolvedCollision,
     /// The stack around the clients' tasks.
     pub control: crate::collision::ResolvedControl,
+    /// Service names and the cycle's scheduling.
+    pub daemon: crate::daemon::ResolvedDaemon,
 }

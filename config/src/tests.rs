@@ -184,3 +184,43 @@ j9 = 0.0
         assert!(keys.contains(&k), "no error at {k}: {keys:?}");
     }
 }
+
+#[test]
+fn daemon_section_defaults_names_and_refusals() {
+    let ok = parse_str("", "robots/my-arm.toml").expect("parses");
+    let r = resolve(&ok, "robots/my-arm.toml", &facts()).expect("resolves");
+    assert_eq!(r.daemon.name, "my-arm", "the file stem names the robot");
+    assert_eq!(r.daemon.service_prefix, "hik");
+    assert_eq!((r.daemon.priority, r.daemon.stale_after_periods), (80, 2));
+    assert_eq!(r.daemon.status_every, 20, "50 Hz status at 1 kHz");
+    assert!(r.daemon.lock_memory && r.daemon.cpus.is_empty());
+    let b = resolve(&ok, "builtin:reem-like", &facts()).expect("resolves");
+    assert_eq!(b.daemon.name, "reem-like");
+    let slow = parse_str("rate-hz = 100.0\n[daemon]\nstatus-rate-hz = 100.0\n", "s.toml").unwrap();
+    assert_eq!(resolve(&slow, "s.toml", &facts()).unwrap().daemon.status_every, 1);
+    let text = r#"
+[daemon]
+name = "has space"
+service-prefix = "a//b"
+priority = 120
+cpus = [0, 5000]
+stale-after-periods = 0
+status-rate-hz = 5000.0
+"#;
+    let f = parse_str(text, "bad.toml").expect("parses");
+    let errs = resolve(&f, "bad.toml", &facts()).expect_err("refused").0;
+    let keys: Vec<_> = errs.iter().map(|e| e.key.as_str()).collect();
+    for k in [
+        "daemon.name",
+        "daemon.service-prefix",
+        "daemon.priority",
+        "daemon.cpus",
+        "daemon.stale-after-periods",
+        "daemon.status-rate-hz",
+    ] {
+        assert!(keys.contains(&k), "no error at {k}: {keys:?}");
+    }
+    let big = parse_str("[control]\nmax-tasks = 65\n", "t.toml").unwrap();
+    let errs = resolve(&big, "t.toml", &facts()).expect_err("beyond the message size").0;
+    assert_eq!(errs[0].key, "control.max-tasks");
+}

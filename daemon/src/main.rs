@@ -6,6 +6,11 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 use hik_config::ConfigSource;
 
+mod rt;
+
+#[global_allocator]
+static ALLOC: rt::alloc::Counting = rt::alloc::Counting;
+
 /// hik: real-time hierarchical inverse kinematics with collision avoidance.
 #[derive(Debug, Parser)]
 #[command(name = "hikd", version, about)]
@@ -16,6 +21,33 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
+    /// Run the daemon: the real-time cycle and its shared-memory services
+    /// `<prefix>/<robot>/{joint_state,command,tasks,obstacles,status}`, until SIGTERM or
+    /// SIGINT (then its shared-memory resources are removed).
+    Run {
+        /// A TOML file, or `builtin:NAME` (default: the embedded default robot).
+        #[arg(long, default_value = "builtin:reem-like")]
+        config: String,
+        /// Robot name in the service names (default: `daemon.name`).
+        #[arg(long)]
+        name: Option<String>,
+        /// Service prefix (default: `daemon.service-prefix`, "hik").
+        #[arg(long)]
+        prefix: Option<String>,
+        /// Control rate in Hz (default: `rate-hz`).
+        #[arg(long)]
+        rate: Option<f64>,
+        /// SCHED_FIFO priority of the cycle thread, 0 for SCHED_OTHER (default:
+        /// `daemon.priority`).
+        #[arg(long)]
+        priority: Option<u8>,
+        /// Stop by itself after this many seconds.
+        #[arg(long)]
+        duration: Option<f64>,
+        /// Log level: error, warn, info, debug, trace.
+        #[arg(long, default_value = "info")]
+        log: tracing::Level,
+    },
     /// Validate a configuration and print its resolved summary (joints, limits, links,
     /// capsules), or every error with file, key path and reason. Exit code 0 or 1.
     CheckConfig {
@@ -96,6 +128,22 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
+        Command::Run { config, name, prefix, rate, priority, duration, log } => {
+            use std::io::IsTerminal as _;
+            tracing_subscriber::fmt()
+                .with_writer(std::io::stderr)
+                .with_ansi(std::io::stderr().is_terminal())
+                .with_max_level(log)
+                .init();
+            rt::run(&rt::RunOptions {
+                config,
+                name,
+                prefix,
+                rate_hz: rate,
+                priority,
+                duration_s: duration,
+            })
+        }
         Command::CheckConfig { config } => {
             match hik_daemon::setup::load(&ConfigSource::parse(&config)) {
                 Ok(loaded) => {

@@ -178,6 +178,23 @@ impl LoadedRobot {
             "control: {} client task slots, posture gain {} 1/s towards {:?}",
             c.control.max_tasks, c.control.posture_gain, c.control.posture_reference
         );
+        let d = &c.daemon;
+        let _ = writeln!(
+            s,
+            "daemon: services {}/{}/{{joint_state,command,tasks,obstacles,status}}; {}; cpus {}; \
+             memory {}; hold after {} stale periods; status every {} cycles",
+            d.service_prefix,
+            d.name,
+            if d.priority == 0 {
+                "SCHED_OTHER".to_owned()
+            } else {
+                format!("SCHED_FIFO {}", d.priority)
+            },
+            if d.cpus.is_empty() { "any".to_owned() } else { format!("{:?}", d.cpus) },
+            if d.lock_memory { "locked" } else { "pageable" },
+            d.stale_after_periods,
+            d.status_every
+        );
         let col = &c.collision;
         let v = &col.defaults;
         let _ = writeln!(

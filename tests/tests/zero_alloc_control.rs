@@ -60,3 +60,93 @@ fn the_cycle_allocates_nothing() {
     assert!(sum.is_finite());
     assert_eq!(n, 0, "the cycle allocated {n} times");
 }
+
+/// The wire-level cycle the daemon's real-time thread runs (`control::Cycle`): joint states,
+/// obstacle messages, task slot changes (tasks built beforehand, the old ones handed back),
+/// stale holds, refused input, command assembly and the status fill — no allocation and no
+/// free after warm-up. (The daemon's own counter covers the iceoryx2 calls around it: see
+/// tests/tests/daemon_e2e.rs.)
+#[test]
+fn the_wire_cycle_allocates_nothing() {
+    use hik_daemon::control::{ClientTask, Cycle, Replaced};
+    use hik_shm_types::{Command, JointState, ObstacleMsg, ObstacleSet, ShapeCode, Status};
+
+    let robot = hik_daemon::setup::load(&ConfigSource::parse("builtin:reem-like")).expect("loads");
+    let nq = robot.kinematics.nq();
+    let mut cycle = Cycle::new(Controller::from_robot(&robot).expect("controller"), 2);
+    let hand = cycle.controller().kinematics().link_id("arm_left_7_link").expect("link");
+    let make = |x: f64| ClientTask {
+        level: 0,
+        active: true,
+        task: Task {
+            kind: TaskKind::Position { link: hand, point: Vector3::zeros(), mask: [true; 3] },
+            target: Target::Position(Vector3::new(x, 0.3, 0.9)),
+            gain: 10.0,
+            bounds: Bounds::Equality,
+            weights: vec![1.0; 3],
+            feed_forward: vec![0.0; 3],
+        },
+    };
+    // Tasks are built off the cycle; the ones handed back are kept to be dropped after it.
+    let mut fresh: Vec<ClientTask> = (0..200).map(|i| make(0.3 + 1e-4 * f64::from(i))).collect();
+    let mut back: Vec<ClientTask> = Vec::with_capacity(400);
+    let mut state = JointState::zeroed();
+    state.dof = nq as u32;
+    let mut set = ObstacleSet::empty();
+    set.count = 2;
+    set.obstacles[0] = ObstacleMsg {
+        id: 1,
+        shape: ShapeCode::Capsule as u32,
+        size: [0.05, 0.2, 0.0],
+        position: [0.4, 0.3, 0.9],
+        linear_velocity: [0.0, -0.1, 0.0],
+        ttl_s: 0.05,
+        ..ObstacleMsg::EMPTY
+    };
+    set.obstacles[1] = ObstacleMsg { id: 2, shape: 77, ..set.obstacles[0] };
+    let mut cmd = Command::zeroed();
+    let mut status = Status::zeroed();
+    cycle.warm_up(20);
+    let mut run =
+        |k: u64, cycle: &mut Cycle, fresh: &mut Vec<ClientTask>, back: &mut Vec<ClientTask>| {
+            let now = k as f64 * 1e-3;
+            if k.is_multiple_of(10)
+                && let Some(t) = fresh.pop()
+            {
+                match cycle.replace_task((k / 10 % 3) as usize, Some(t)) {
+                    Replaced::Done(Some(old)) => back.push(old),
+                    Replaced::Done(None) => {}
+                    Replaced::Refused(e, _) => panic!("{e:?}"),
+                }
+            }
+            if k.is_multiple_of(7) {
+                cycle.on_obstacles(&set, now);
+            }
+            // A gap of 5 periods every 100 (a stale hold), a NaN state every 250.
+            if k % 100 < 95 {
+                state.sequence = k;
+                state.position[3] = if k.is_multiple_of(250) { f64::NAN } else { 0.2 };
+                cycle.on_joint_state(&state, k);
+            }
+            cycle.step(k, now, false, &mut cmd);
+            for (p, v) in state.position[..nq].iter_mut().zip(&cmd.velocity) {
+                *p += v * 1e-3;
+            }
+            if k.is_multiple_of(20) {
+                cycle.fill_status(&mut status);
+            }
+        };
+    for k in 0..100 {
+        run(k, &mut cycle, &mut fresh, &mut back);
+    }
+    let (n, ()) = allocations_in(|| {
+        for k in 100..1100 {
+            run(k, &mut cycle, &mut fresh, &mut back);
+        }
+    });
+    assert_eq!(n, 0, "the wire cycle allocated {n} times");
+    let c = cycle.counters();
+    assert!(c.stale_cycles > 0 && c.invalid_states > 0 && c.invalid_obstacles > 0, "{c:?}");
+    assert!(back.len() >= 90, "tasks handed back: {}", back.len());
+    assert!(cmd.velocity.iter().all(|v| v.is_finite()));
+}

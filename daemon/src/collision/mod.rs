@@ -11,11 +11,13 @@ pub mod matrix;
 mod model;
 mod obstacle;
 pub mod setup;
+pub mod table;
 
 pub use capsule::{Capsule, Proximity, SegmentPoints, capsule_distance, segment_points};
 pub use damper::DamperParams;
 pub use model::{Body, CollisionCounts, CollisionModel, ObstacleError, PairStatus, SelfPair};
 pub use obstacle::{Obstacle, Shape, obstacle_distance};
+pub use table::{ObstacleRefusal, ObstacleTable, obstacle_from_msg};
 
 #[cfg(test)]
 mod tests;

@@ -197,6 +197,31 @@ impl CollisionModel {
         Ok(())
     }
 
+    /// Forget what the last updates learnt about obstacle slot `o` (activity, hysteresis,
+    /// the normal hint), for a slot that now holds another obstacle. Allocates nothing.
+    pub fn forget_obstacle(&mut self, o: usize) {
+        if o >= self.max_obstacles {
+            return;
+        }
+        let np = self.pairs.len();
+        for b in 0..self.bodies.len() {
+            self.status[np + b * self.max_obstacles + o] = PairStatus::new();
+        }
+    }
+
+    /// Capacity for obstacles.
+    pub fn max_obstacles(&self) -> usize {
+        self.max_obstacles
+    }
+
+    /// Smallest signed distance of a self pair and of a robot–obstacle item after the last
+    /// update \[m\] (+∞ when there is none; a lower bound for pairs the broad phase skipped).
+    pub fn min_distances(&self) -> (f64, f64) {
+        let np = self.pairs.len();
+        let min = |s: &[PairStatus]| s.iter().map(|p| p.distance).fold(f64::INFINITY, f64::min);
+        (min(&self.status[..np]), min(&self.status[np..]))
+    }
+
     /// Distances of every pair at the kinematics' current configuration, activity with
     /// hysteresis, and the row slots (kept by pairs that stay active, free slots to the
     /// nearest new ones). Allocates nothing.

@@ -7,9 +7,10 @@
 //! configuration). Everything is preallocated by [`Controller::new`]; `step` allocates nothing,
 //! and never returns a NaN or a command beyond the velocity limits.
 //!
-//! This is the first part of the cycle (issue 5): tasks are added and removed through
-//! [`Controller::push`] / [`Controller::pop`] between steps; the channels, timing and service
-//! come on top of it.
+//! Tasks are added, changed and removed between steps: [`Controller::push`] / [`Controller::pop`]
+//! for library users, [`Controller::replace`] (a whole slot, allocation-free: the old task is
+//! handed back to be dropped elsewhere) for the daemon, whose real-time thread receives tasks
+//! built on another thread.
 
 use crate::collision::CollisionModel;
 use crate::model::{KinStatus, Kinematics};
@@ -17,10 +18,48 @@ use crate::setup::LoadedRobot;
 use crate::solver::{Capacity, Hqp, Settings, SolveStatus};
 use crate::tasks::{Bounds, Target, Task, TaskKind, TaskStatus};
 
+use std::time::Instant;
+
+pub mod cycle;
+pub use cycle::{Cycle, CycleCounters};
+
 /// Client task levels available above the posture (levels are 0-based among them).
-pub const MAX_CLIENT_LEVELS: usize = 8;
+pub const MAX_CLIENT_LEVELS: usize = hik_shm_types::MAX_CLIENT_LEVELS;
 /// Rows a client task can have.
-const MAX_TASK_ROWS: usize = 6;
+pub const MAX_TASK_ROWS: usize = hik_shm_types::MAX_TASK_ROWS;
+
+/// A client task in its slot: level, activity and the task.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ClientTask {
+    /// Client level (0: right below collision avoidance).
+    pub level: u8,
+    /// Inactive tasks keep their slot but write no rows.
+    pub active: bool,
+    /// The task.
+    pub task: Task,
+}
+
+/// What the last step says about one client task.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct TaskReport {
+    /// Norm of the task error (see [`Task::write_with_error`]) \[m | rad\].
+    pub error_norm: f64,
+    /// Every row of the task's level is met by the command.
+    pub level_satisfied: bool,
+}
+
+/// Compute time of the stages of the last step \[ns\].
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct StepTimes {
+    /// Link poses and Jacobians.
+    pub kinematics_ns: u64,
+    /// Distances, activity, row slots.
+    pub collision_ns: u64,
+    /// Rows of every level.
+    pub tasks_ns: u64,
+    /// The HCOD solve and the clamped command.
+    pub solve_ns: u64,
+}
 
 /// Outcome flags of one step.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -48,6 +87,19 @@ pub enum PushError {
     BadShape,
     /// Its gain is not a finite positive number.
     BadGain,
+    /// No such slot.
+    BadSlot,
+}
+
+/// Result of [`Controller::replace`]: either way, a task comes back to be dropped by the
+/// caller (a plain enum rather than a `Result`, so that the refused task travels back by value
+/// without boxing on the real-time thread).
+#[derive(Debug)]
+pub enum Replaced {
+    /// Done; the slot's previous content.
+    Done(Option<ClientTask>),
+    /// Refused; the value that was to go in.
+    Refused(PushError, Option<ClientTask>),
 }
 
 /// Handle of a pushed task.
@@ -64,7 +116,11 @@ pub struct Controller {
     limits_task: Task,
     posture_gain: f64,
     posture_ref: Vec<f64>,
-    tasks: Vec<Option<(u8, Task)>>,
+    tasks: Vec<Option<ClientTask>>,
+    reports: Vec<TaskReport>,
+    /// Solver level of each client level in the last step (`usize::MAX`: empty).
+    solver_level: [usize; MAX_CLIENT_LEVELS],
+    times: StepTimes,
     shape: Vec<usize>,
     // Scratch.
     jac: Vec<f64>,
@@ -72,6 +128,7 @@ pub struct Controller {
     lo: Vec<f64>,
     hi: Vec<f64>,
     qdot: Vec<f64>,
+    err: Vec<f64>,
     solve_status: SolveStatus,
 }
 
@@ -108,6 +165,10 @@ impl Controller {
             posture_gain,
             posture_ref,
             tasks: (0..max_tasks).map(|_| None).collect(),
+            reports: vec![TaskReport::default(); max_tasks],
+            solver_level: [usize::MAX; MAX_CLIENT_LEVELS],
+            times: StepTimes::default(),
+            err: vec![0.0; nv.max(MAX_TASK_ROWS)],
             shape: Vec::with_capacity(levels),
             jac: vec![0.0; 6 * nv],
             a: vec![0.0; nv * nv.max(MAX_TASK_ROWS)],
@@ -139,12 +200,25 @@ impl Controller {
         ))
     }
 
-    /// Add a client task at client level `level` (0: right below collision avoidance). Not
-    /// for the real-time thread: the task was built (and allocated) by the caller.
+    /// Add a client task at client level `level` (0: right below collision avoidance) in the
+    /// first free slot. Not for the real-time thread: the task was built (and allocated) by
+    /// the caller.
     ///
     /// # Errors
     /// [`PushError`].
     pub fn push(&mut self, level: usize, task: Task) -> Result<TaskId, PushError> {
+        let slot = self.tasks.iter().position(Option::is_none).ok_or(PushError::TooManyTasks)?;
+        self.check(level, &task)?;
+        self.tasks[slot] = Some(ClientTask { level: level as u8, active: true, task });
+        self.reports[slot] = TaskReport::default();
+        Ok(TaskId(slot as u16))
+    }
+
+    /// Whether `task` may sit at client level `level`.
+    ///
+    /// # Errors
+    /// [`PushError`]: level, rows (1 to [`MAX_TASK_ROWS`]) or gain.
+    pub fn check(&self, level: usize, task: &Task) -> Result<(), PushError> {
         if level >= MAX_CLIENT_LEVELS {
             return Err(PushError::BadLevel);
         }
@@ -155,19 +229,65 @@ impl Controller {
         if !(task.gain.is_finite() && task.gain > 0.0) {
             return Err(PushError::BadGain);
         }
-        let slot = self.tasks.iter().position(Option::is_none).ok_or(PushError::TooManyTasks)?;
-        self.tasks[slot] = Some((level as u8, task));
-        Ok(TaskId(slot as u16))
+        Ok(())
+    }
+
+    /// Put `value` into slot `slot` (None empties it) and hand back what was there, so that
+    /// the caller can drop it off the real-time thread. Allocates and frees nothing.
+    ///
+    /// A slot out of range or a task [`Controller::check`] refuses gives
+    /// [`Replaced::Refused`] with `value` handed back unchanged (nothing is dropped here).
+    pub fn replace(&mut self, slot: usize, value: Option<ClientTask>) -> Replaced {
+        if slot >= self.tasks.len() {
+            return Replaced::Refused(PushError::BadSlot, value);
+        }
+        if let Some(v) = &value
+            && let Err(e) = self.check(usize::from(v.level), &v.task)
+        {
+            return Replaced::Refused(e, value);
+        }
+        self.reports[slot] = TaskReport::default();
+        Replaced::Done(std::mem::replace(&mut self.tasks[slot], value))
     }
 
     /// Remove a task; returns it (None if the id is not in use).
     pub fn pop(&mut self, id: TaskId) -> Option<Task> {
-        self.tasks.get_mut(usize::from(id.0)).and_then(Option::take).map(|(_, t)| t)
+        self.tasks.get_mut(usize::from(id.0)).and_then(Option::take).map(|t| t.task)
     }
 
     /// The task's target, for in-place updates between steps.
     pub fn target_mut(&mut self, id: TaskId) -> Option<&mut Target> {
-        self.tasks.get_mut(usize::from(id.0)).and_then(Option::as_mut).map(|(_, t)| &mut t.target)
+        self.tasks.get_mut(usize::from(id.0)).and_then(Option::as_mut).map(|t| &mut t.task.target)
+    }
+
+    /// The task in slot `slot`.
+    pub fn slot(&self, slot: usize) -> Option<&ClientTask> {
+        self.tasks.get(slot).and_then(Option::as_ref)
+    }
+
+    /// Number of task slots.
+    pub fn max_tasks(&self) -> usize {
+        self.tasks.len()
+    }
+
+    /// What the last step says about the task in slot `slot` (default if empty or inactive).
+    pub fn report(&self, slot: usize) -> TaskReport {
+        self.reports.get(slot).copied().unwrap_or_default()
+    }
+
+    /// Stage times of the last step.
+    pub fn times(&self) -> StepTimes {
+        self.times
+    }
+
+    /// The posture reference (q order).
+    pub fn posture_reference(&self) -> &[f64] {
+        &self.posture_ref
+    }
+
+    /// Control period \[s\].
+    pub fn period(&self) -> f64 {
+        self.period
     }
 
     /// The kinematic model at the last step's configuration.
@@ -178,6 +298,16 @@ impl Controller {
     /// The collision model after the last step.
     pub fn collision(&mut self) -> &mut CollisionModel {
         &mut self.collision
+    }
+
+    /// The collision model after the last step, read-only.
+    pub fn collision_ref(&self) -> &CollisionModel {
+        &self.collision
+    }
+
+    /// Set the world-from-root pose of a floating base (takes effect at the next step).
+    pub fn set_root_pose(&mut self, world_from_root: &nalgebra::IsometryMatrix3<f64>) {
+        self.kin.set_root_pose(world_from_root);
     }
 
     /// The last solve's status.
@@ -199,25 +329,33 @@ impl Controller {
         let nv = self.kin.nv();
         let mut flags = StepFlags::default();
         command.fill(0.0);
+        self.times = StepTimes::default();
+        let t0 = Instant::now();
         if self.kin.update(q) != KinStatus::Ok {
             flags.hold = true;
             return flags;
         }
+        let t1 = Instant::now();
         let counts = self.collision.update(&self.kin);
         flags.collision_rows_dropped = counts.dropped > 0;
+        let t2 = Instant::now();
+        self.times.kinematics_ns = nanos(t1 - t0);
+        self.times.collision_ns = nanos(t2 - t1);
         // Shape: limits, collision, client levels in use, posture.
         self.shape.clear();
         self.shape.push(nv);
         self.shape.push(self.collision.slots());
+        self.solver_level = [usize::MAX; MAX_CLIENT_LEVELS];
         for level in 0..MAX_CLIENT_LEVELS {
             let rows: usize = self
                 .tasks
                 .iter()
                 .flatten()
-                .filter(|(l, _)| usize::from(*l) == level)
-                .map(|(_, t)| t.rows(&self.kin))
+                .filter(|t| t.active && usize::from(t.level) == level)
+                .map(|t| t.task.rows(&self.kin))
                 .sum();
             if rows > 0 {
+                self.solver_level[level] = self.shape.len();
                 self.shape.push(rows);
             }
         }
@@ -245,12 +383,14 @@ impl Controller {
         // Client levels.
         let mut j = nv + self.collision.slots();
         for level in 0..MAX_CLIENT_LEVELS {
-            for (l, t) in self.tasks.iter().flatten() {
-                if usize::from(*l) != level {
+            for (ct, report) in self.tasks.iter().zip(&mut self.reports) {
+                let Some(ct) = ct else { continue };
+                if !ct.active || usize::from(ct.level) != level {
                     continue;
                 }
+                let t = &ct.task;
                 let m = t.rows(&self.kin);
-                let st = t.write(
+                let st = t.write_with_error(
                     &self.kin,
                     q,
                     self.period,
@@ -258,9 +398,12 @@ impl Controller {
                     &mut self.a,
                     &mut self.lo,
                     &mut self.hi,
+                    &mut self.err,
                 );
+                report.error_norm = self.err[..m].iter().map(|e| e * e).sum::<f64>().sqrt();
                 if st != TaskStatus::Ok {
                     flags.task_error = true; // the rows are zero with free bounds
+                    report.error_norm = f64::NAN;
                 }
                 for i in 0..m {
                     self.hqp.set_row(j + i, &self.a[i * nv..(i + 1) * nv], self.lo[i], self.hi[i]);
@@ -283,7 +426,11 @@ impl Controller {
             let v = if v.is_finite() { v } else { 0.0 };
             self.hqp.set_bounds(j + c, v, v);
         }
+        let t3 = Instant::now();
+        self.times.tasks_ns = nanos(t3 - t2);
         self.solve_status = self.hqp.solve();
+        self.times.solve_ns = nanos(t3.elapsed());
+        self.mark_levels();
         match self.solve_status {
             SolveStatus::Optimal => {}
             SolveStatus::MaxIterations => flags.solver_fallback = true,
@@ -310,8 +457,28 @@ impl Controller {
             }
             command[c] = v;
         }
+        self.times.solve_ns = nanos(t3.elapsed());
         flags
     }
+
+    /// Level satisfaction of every active client task after a solve.
+    fn mark_levels(&mut self) {
+        for (ct, report) in self.tasks.iter().zip(&mut self.reports) {
+            let Some(ct) = ct else { continue };
+            let k = self.solver_level[usize::from(ct.level)];
+            if !ct.active || k == usize::MAX {
+                report.level_satisfied = false;
+                continue;
+            }
+            let scale =
+                self.hqp.level_rows(k).map(|j| self.hqp.row_value(j).abs()).fold(1.0_f64, f64::max);
+            report.level_satisfied = self.hqp.slack_norm(k) <= 1e-7 * scale;
+        }
+    }
+}
+
+fn nanos(d: std::time::Duration) -> u64 {
+    u64::try_from(d.as_nanos()).unwrap_or(u64::MAX)
 }
 
 #[cfg(test)]

@@ -120,3 +120,175 @@ fn the_configured_controller_runs() {
     // The posture pulls towards the reference (0): every joint moves back.
     assert!(cmd.iter().any(|v| *v < 0.0));
 }
+
+mod cycle {
+    //! The wire-level cycle: input checks, staleness, hold and resume, command assembly.
+    use hik_shm_types::{
+        CMD_HOLD, CMD_INVALID_INPUT, CMD_NOT_OK, CMD_OVERRUN, CMD_STALE_INPUT, Command, JointState,
+        MAX_OBSTACLES, ObstacleMsg, ObstacleSet, ShapeCode, Status,
+    };
+
+    use super::*;
+    use crate::control::{ClientTask, Cycle, Replaced};
+
+    fn cycle(stale_after: u32) -> (Cycle, usize) {
+        let (c, nq, _) = controller(2);
+        (Cycle::new(c, stale_after), nq)
+    }
+
+    fn state(nq: usize, seq: u64, v: f64) -> JointState {
+        let mut s = JointState::zeroed();
+        s.dof = nq as u32;
+        s.sequence = seq;
+        s.position[..nq].fill(v);
+        s
+    }
+
+    #[test]
+    fn no_command_before_a_valid_state_and_bad_states_are_refused() {
+        let (mut c, nq) = cycle(2);
+        let mut cmd = Command::zeroed();
+        assert!(!c.step(0, 0.0, false, &mut cmd), "no state yet: no command");
+        assert!(!c.on_joint_state(&state(nq - 1, 1, 0.0), 0), "wrong joint count");
+        let mut nan = state(nq, 2, 0.0);
+        nan.position[5] = f64::NAN;
+        assert!(!c.on_joint_state(&nan, 0));
+        let mut inf = state(nq, 3, 0.0);
+        inf.position[0] = f64::INFINITY;
+        assert!(!c.on_joint_state(&inf, 0));
+        let mut huge = state(nq, 4, 0.0);
+        huge.dof = u32::MAX;
+        assert!(!c.on_joint_state(&huge, 0));
+        assert_eq!(c.counters().invalid_states, 4);
+        assert!(!c.step(0, 0.0, false, &mut cmd), "still no valid state");
+        assert!(c.on_joint_state(&state(nq, 5, 0.2), 1));
+        assert!(c.step(1, 0.0, false, &mut cmd));
+        assert_eq!(cmd.flags & CMD_NOT_OK, 0, "{:#x}", cmd.flags);
+        assert_eq!((cmd.state_sequence, cmd.cycle, cmd.dof as usize), (5, 1, nq));
+        // A refused state after a valid one holds (zero velocity at the last positions).
+        assert!(!c.on_joint_state(&nan, 2));
+        assert!(c.step(2, 0.0, false, &mut cmd));
+        assert_eq!(cmd.flags & (CMD_HOLD | CMD_INVALID_INPUT), CMD_HOLD | CMD_INVALID_INPUT);
+        assert!(cmd.velocity.iter().all(|v| *v == 0.0));
+        let limits = c.controller().kinematics().limits();
+        for (p, l) in cmd.position[..nq].iter().zip(limits) {
+            assert_eq!(*p, 0.2f64.clamp(l.lower, l.upper), "hold: the answered positions");
+        }
+    }
+
+    #[test]
+    fn a_state_older_than_the_threshold_holds_and_a_fresh_one_resumes() {
+        let stale_after = 3;
+        let (mut c, nq) = cycle(stale_after);
+        let mut cmd = Command::zeroed();
+        assert!(c.on_joint_state(&state(nq, 1, 0.3), 10));
+        for k in 10..=10 + u64::from(stale_after) {
+            assert!(c.step(k, 0.0, false, &mut cmd));
+            assert_eq!(cmd.flags & CMD_STALE_INPUT, 0, "age {}", k - 10);
+            assert_eq!(u64::from(cmd.state_age_cycles), k - 10);
+            assert!(cmd.velocity.iter().any(|v| *v != 0.0), "the posture moves the robot");
+        }
+        let k = 11 + u64::from(stale_after);
+        assert!(c.step(k, 0.0, false, &mut cmd));
+        assert_eq!(cmd.flags & (CMD_STALE_INPUT | CMD_HOLD), CMD_STALE_INPUT | CMD_HOLD);
+        assert!(cmd.velocity.iter().all(|v| *v == 0.0));
+        assert_eq!(c.counters().stale_cycles, 1);
+        assert!(c.on_joint_state(&state(nq, 2, 0.3), k + 1));
+        assert!(c.step(k + 1, 0.0, true, &mut cmd));
+        assert_eq!(cmd.flags & CMD_NOT_OK, 0);
+        assert_eq!(cmd.flags & CMD_OVERRUN, CMD_OVERRUN, "the overrun flag is passed on");
+    }
+
+    #[test]
+    fn command_positions_integrate_one_period_inside_the_limits() {
+        let (mut c, nq) = cycle(2);
+        let mut cmd = Command::zeroed();
+        let limits = c.controller().kinematics().limits().to_vec();
+        let mut s = state(nq, 1, 0.0);
+        for (i, l) in limits.iter().enumerate() {
+            s.position[i] = if i % 2 == 0 { l.upper } else { l.lower };
+        }
+        assert!(c.on_joint_state(&s, 0));
+        assert!(c.step(0, 0.0, false, &mut cmd));
+        let dt = c.controller().period();
+        for (i, l) in limits.iter().enumerate() {
+            let p = cmd.position[i];
+            assert!(p >= l.lower && p <= l.upper, "joint {i}: {p}");
+            let want = (s.position[i] + dt * cmd.velocity[i]).clamp(l.lower, l.upper);
+            assert!((p - want).abs() <= 1e-15, "joint {i}");
+            assert!(cmd.velocity[i].abs() <= l.velocity);
+        }
+        assert!(cmd.velocity[nq..].iter().chain(&cmd.position[nq..]).all(|v| *v == 0.0));
+    }
+
+    #[test]
+    fn obstacles_are_checked_counted_and_expire() {
+        let (mut c, nq) = cycle(2);
+        let mut set = ObstacleSet::empty();
+        set.count = 3;
+        set.obstacles[0] = ObstacleMsg {
+            id: 1,
+            shape: ShapeCode::Sphere as u32,
+            size: [0.1, 0.0, 0.0],
+            position: [0.5, 0.0, 0.5],
+            ttl_s: 1.0,
+            ..ObstacleMsg::EMPTY
+        };
+        set.obstacles[1] = ObstacleMsg { id: 2, shape: 9, ttl_s: 1.0, ..set.obstacles[0] };
+        set.obstacles[2] = ObstacleMsg { id: 3, size: [f64::NAN; 3], ..set.obstacles[0] };
+        assert_eq!(c.on_obstacles(&set, 0.0), 2);
+        assert_eq!(c.obstacle_count(), 1);
+        let mut bad_count = set;
+        bad_count.count = MAX_OBSTACLES as u32 + 1;
+        assert_eq!(c.on_obstacles(&bad_count, 0.0), 1, "a count beyond the array is refused");
+        assert_eq!(c.counters().invalid_obstacles, 3);
+        let mut cmd = Command::zeroed();
+        assert!(c.on_joint_state(&state(nq, 1, 0.0), 0));
+        assert!(c.step(0, 0.5, false, &mut cmd));
+        let mut st = Status::zeroed();
+        c.fill_status(&mut st);
+        assert_eq!(st.obstacles, 1);
+        assert!(st.min_obstacle_distance.is_finite());
+        assert!(c.step(1, 1.0, false, &mut cmd), "expires at reception + ttl");
+        c.fill_status(&mut st);
+        assert_eq!((st.obstacles, st.min_obstacle_distance), (0, f64::INFINITY));
+    }
+
+    #[test]
+    fn slot_replacement_hands_tasks_back_and_reports_them() {
+        let (mut c, nq) = cycle(2);
+        let hand = c.controller().kinematics().link_id("arm_right_7_link").unwrap();
+        let task = Task {
+            kind: TaskKind::Position { link: hand, point: Vector3::zeros(), mask: [true; 3] },
+            target: Target::Position(Vector3::new(0.3, -0.3, 0.2)),
+            gain: 5.0,
+            bounds: Bounds::Equality,
+            weights: vec![],
+            feed_forward: vec![],
+        };
+        let ct = ClientTask { level: 1, active: true, task };
+        assert!(matches!(
+            c.replace_task(7, Some(ct.clone())),
+            Replaced::Refused(PushError::BadSlot, Some(_))
+        ));
+        let bad = ClientTask { level: MAX_CLIENT_LEVELS as u8, ..ct.clone() };
+        assert!(matches!(
+            c.replace_task(0, Some(bad)),
+            Replaced::Refused(PushError::BadLevel, Some(_))
+        ));
+        assert!(matches!(c.replace_task(1, Some(ct.clone())), Replaced::Done(None)));
+        let mut cmd = Command::zeroed();
+        assert!(c.on_joint_state(&state(nq, 1, 0.0), 0));
+        assert!(c.step(0, 0.0, false, &mut cmd));
+        let mut st = Status::zeroed();
+        c.fill_status(&mut st);
+        assert_eq!(st.task_count, 1);
+        let t = st.tasks[0];
+        assert_eq!((t.id, t.level, t.active), (1, 1, 1));
+        assert!(t.error_norm > 0.05, "{t:?}");
+        match c.replace_task(1, None) {
+            Replaced::Done(Some(back)) => assert_eq!(back, ct),
+            other => panic!("{other:?}"),
+        }
+    }
+}

@@ -16,7 +16,13 @@
 
 use nalgebra::{IsometryMatrix3, Matrix3, Rotation3, Vector3};
 
+pub mod wire;
+
 use crate::model::{Kinematics, LinkId};
+
+/// Rows [`Task::write`] can report errors for on its own stack (a limit task has one row per
+/// joint: at most the largest velocity dimension).
+const MAX_ERROR_ROWS: usize = hik_shm_types::MAX_VELOCITY_DOF;
 
 /// What a task measures.
 #[derive(Debug, Clone, PartialEq)]
@@ -141,11 +147,33 @@ impl Task {
         lo: &mut [f64],
         hi: &mut [f64],
     ) -> TaskStatus {
+        let mut err = [0.0; MAX_ERROR_ROWS];
+        self.write_with_error(kin, q, period, jac, a, lo, hi, &mut err)
+    }
+
+    /// [`Task::write`], and the task error per row into `err`: target − current for an
+    /// equality (unweighted, \[m | rad\]), the distance outside the bounds for an inequality
+    /// (0 inside). Limit tasks write 0. Allocates nothing.
+    ///
+    /// # Panics
+    /// If a buffer is shorter than the task needs.
+    pub fn write_with_error(
+        &self,
+        kin: &Kinematics,
+        q: &[f64],
+        period: f64,
+        jac: &mut [f64],
+        a: &mut [f64],
+        lo: &mut [f64],
+        hi: &mut [f64],
+        err: &mut [f64],
+    ) -> TaskStatus {
         let nv = kin.nv();
         let m = self.rows(kin);
         a[..m * nv].fill(0.0);
+        err[..m].fill(0.0);
         // Desired rates (equality) or rate bounds, before weights.
-        let status = self.fill(kin, q, period, jac, a, lo, hi);
+        let status = self.fill(kin, q, period, jac, a, lo, hi, err);
         if status != TaskStatus::Ok {
             free_rows(&mut a[..m * nv], &mut lo[..m], &mut hi[..m]);
             return status;
@@ -182,17 +210,19 @@ impl Task {
         a: &mut [f64],
         lo: &mut [f64],
         hi: &mut [f64],
+        errs: &mut [f64],
     ) -> TaskStatus {
         let nv = kin.nv();
         let base = nv - kin.limits().len();
         let qbase = q.len() - kin.limits().len();
         let ff = |i: usize| self.feed_forward.get(i).copied().unwrap_or(0.0);
         // Row i asks for rate `err_i` (the error to the target, per second at gain 1).
-        let set_rate = |i: usize, err: f64, lo: &mut [f64], hi: &mut [f64]| match &self.bounds {
+        let mut set_rate = |i: usize, err: f64, lo: &mut [f64], hi: &mut [f64]| match &self.bounds {
             Bounds::Equality => {
                 let v = self.gain * err + ff(i);
                 lo[i] = v;
                 hi[i] = v;
+                errs[i] = err;
             }
             Bounds::Range { lo: l, hi: h } => {
                 // x − x* = −err; keep it in [l, h]: rate in [g (l + err), g (h + err)].
@@ -202,6 +232,7 @@ impl Task {
                 );
                 lo[i] = self.gain * (lb + err) + ff(i);
                 hi[i] = self.gain * (ub + err) + ff(i);
+                errs[i] = (lb + err).max(0.0) + (-err - ub).max(0.0);
             }
         };
         match (&self.kind, &self.target) {

@@ -239,3 +239,130 @@ fn orientation_error_is_the_rotation_vector_at_every_angle() {
         assert!((e - w).norm() <= 1e-9 * angle.max(1e-3), "angle {angle}: {e} vs {w}");
     }
 }
+
+mod wire {
+    //! Task specs from clients: every refusal has its code, good specs give the same task
+    //! a library user would build.
+    use hik_shm_types::*;
+
+    use super::*;
+    use crate::tasks::wire::task_from_spec;
+
+    fn pose() -> TaskSpec {
+        let mut s = TaskSpec::zeroed();
+        s.kind = TaskKindCode::Pose as u32;
+        s.gain = 2.0;
+        s.level = 3;
+        s.frame = encode_name("arm_left_7_link").unwrap();
+        s.point = [0.0, 0.0, -0.1];
+        s.position = [0.4, 0.2, 0.3];
+        s.orientation = [0.0, 0.0, (0.25f64).sin(), (0.25f64).cos()];
+        s
+    }
+
+    #[test]
+    fn a_pose_spec_is_the_pose_task() {
+        let kin = robot().kinematics;
+        let (level, active, t) = task_from_spec(&pose(), &kin).unwrap();
+        assert_eq!((level, active), (3, true));
+        let link = kin.link_id("arm_left_7_link").unwrap();
+        assert_eq!(t.kind, TaskKind::Pose { link, point: Vector3::new(0.0, 0.0, -0.1) });
+        let Target::Pose(p) = &t.target else { panic!("{:?}", t.target) };
+        assert_eq!(p.translation.vector, Vector3::new(0.4, 0.2, 0.3));
+        let want = Rotation3::from_axis_angle(&Vector3::z_axis(), 0.5);
+        assert!((p.rotation.matrix() - want.matrix()).norm() < 1e-15);
+        assert_eq!((t.gain, &t.bounds), (2.0, &Bounds::Equality));
+        assert!(t.weights.is_empty() && t.feed_forward.is_empty());
+    }
+
+    #[test]
+    fn position_posture_and_inequality_specs() {
+        let kin = robot().kinematics;
+        let mut s = pose();
+        s.kind = TaskKindCode::Position as u32;
+        s.axes = 0b101;
+        s.options = TASK_INEQUALITY | TASK_WEIGHTS | TASK_FEED_FORWARD;
+        s.lo = [f64::NEG_INFINITY, -0.1, 0.0, 0.0, 0.0, 0.0];
+        s.hi = [0.0, 0.1, 0.0, 0.0, 0.0, 0.0];
+        s.weights = [2.0, 3.0, 1.0, 1.0, 1.0, 1.0];
+        s.feed_forward = [0.1, 0.2, 0.0, 0.0, 0.0, 0.0];
+        let (_, _, t) = task_from_spec(&s, &kin).unwrap();
+        assert!(matches!(t.kind, TaskKind::Position { mask: [true, false, true], .. }));
+        assert_eq!(
+            t.bounds,
+            Bounds::Range { lo: vec![f64::NEG_INFINITY, -0.1], hi: vec![0.0, 0.1] }
+        );
+        assert_eq!((t.weights.clone(), t.feed_forward.clone()), (vec![2.0, 3.0], vec![0.1, 0.2]));
+        let mut p = TaskSpec::zeroed();
+        p.kind = TaskKindCode::Posture as u32;
+        p.gain = 1.0;
+        p.joint_count = 2;
+        p.joints[..2].copy_from_slice(&[4, 17]);
+        p.values[..2].copy_from_slice(&[0.3, -0.2]);
+        p.active = 0;
+        let (_, active, t) = task_from_spec(&p, &kin).unwrap();
+        assert!(!active);
+        assert_eq!(t.kind, TaskKind::Posture { columns: vec![4, 17] });
+        assert_eq!(t.target, Target::Joints(vec![0.3, -0.2]));
+    }
+
+    #[test]
+    fn every_refusal_has_its_code() {
+        let kin = robot().kinematics;
+        let code = |f: &dyn Fn(&mut TaskSpec)| {
+            let mut s = pose();
+            f(&mut s);
+            task_from_spec(&s, &kin).err()
+        };
+        use ResultCode as R;
+        assert_eq!(code(&|s| s.kind = 0), Some(R::BadKind));
+        assert_eq!(code(&|s| s.level = 8), Some(R::BadLevel));
+        assert_eq!(code(&|s| s.level = u32::MAX), Some(R::BadLevel));
+        assert_eq!(code(&|s| s.gain = f64::NAN), Some(R::NonFinite));
+        assert_eq!(code(&|s| s.gain = -1.0), Some(R::BadGain));
+        assert_eq!(code(&|s| s.gain = 1e9), Some(R::BadGain));
+        assert_eq!(code(&|s| s.point[0] = f64::INFINITY), Some(R::NonFinite));
+        assert_eq!(code(&|s| s.position[0] = 1e6), Some(R::NonFinite));
+        assert_eq!(code(&|s| s.orientation[3] = f64::NAN), Some(R::NonFinite));
+        assert_eq!(code(&|s| s.orientation = [0.0; 4]), Some(R::NonFinite));
+        assert_eq!(code(&|s| s.weights[0] = f64::NAN), Some(R::NonFinite));
+        assert_eq!(code(&|s| s.frame = encode_name("nope").unwrap()), Some(R::UnknownFrame));
+        assert_eq!(code(&|s| s.frame = [0xff; NAME_LEN]), Some(R::UnknownFrame));
+        assert_eq!(
+            code(&|s| {
+                s.kind = TaskKindCode::Position as u32;
+                s.axes = 8;
+            }),
+            Some(R::BadShape)
+        );
+        let posture = |n: u32, joints: [u32; 6]| {
+            move |s: &mut TaskSpec| {
+                s.kind = TaskKindCode::Posture as u32;
+                s.joint_count = n;
+                s.joints = joints;
+            }
+        };
+        assert_eq!(code(&posture(0, [0; 6])), Some(R::BadShape));
+        assert_eq!(code(&posture(7, [0; 6])), Some(R::BadShape));
+        assert_eq!(code(&posture(2, [1, 1, 0, 0, 0, 0])), Some(R::BadShape));
+        assert_eq!(code(&posture(1, [18, 0, 0, 0, 0, 0])), Some(R::BadShape));
+        let ineq = |lo: f64, hi: f64| {
+            move |s: &mut TaskSpec| {
+                s.options = TASK_INEQUALITY;
+                s.lo = [lo; 6];
+                s.hi = [hi; 6];
+            }
+        };
+        assert_eq!(code(&ineq(0.1, -0.1)), Some(R::BadBounds));
+        assert_eq!(code(&ineq(f64::INFINITY, f64::INFINITY)), Some(R::BadBounds));
+        assert_eq!(code(&ineq(f64::NAN, 0.0)), Some(R::NonFinite));
+        assert_eq!(code(&ineq(-0.1, 0.1)), None);
+        assert_eq!(
+            code(&|s| {
+                s.options = TASK_WEIGHTS;
+                s.weights = [0.0; 6];
+            }),
+            Some(R::BadBounds)
+        );
+    }
+}

@@ -1,0 +1,95 @@
+//! `[daemon]`: how `hikd run` names its services and runs its cycle.
+//!
+//! ```toml
+//! [daemon]
+//! name = "reem-like"          # robot name in the service names (default: the config file's
+//!                             # stem, or the embedded robot's name)
+//! service-prefix = "hik"      # services are <prefix>/<name>/{joint_state,command,tasks,...}
+//! priority = 80               # SCHED_FIFO priority of the cycle thread, 1–99; 0: SCHED_OTHER
+//! cpus = [1]                  # CPUs the cycle thread is pinned to (default: not pinned)
+//! lock-memory = true          # mlockall(MCL_CURRENT | MCL_FUTURE) before the cycle starts
+//! stale-after-periods = 2     # hold (zero velocity) when the newest joint state is older
+//! status-rate-hz = 50.0       # status messages per second (≤ the control rate)
+//! warm-up-cycles = 200        # solves run before going real-time
+//! ```
+
+use serde::Deserialize;
+
+/// `[daemon]` as written.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(default, deny_unknown_fields, rename_all = "kebab-case")]
+#[non_exhaustive]
+pub struct DaemonSection {
+    /// Robot name in the service names.
+    pub name: Option<String>,
+    /// Service prefix. Default `hik`.
+    pub service_prefix: String,
+    /// SCHED_FIFO priority (0: SCHED_OTHER). Default 80.
+    pub priority: u8,
+    /// CPUs of the cycle thread (empty: not pinned).
+    pub cpus: Vec<usize>,
+    /// mlockall before the cycle starts. Default true.
+    pub lock_memory: bool,
+    /// Hold when the newest joint state is older than this many periods. Default 2.
+    pub stale_after_periods: u32,
+    /// Status messages per second. Default 50.
+    pub status_rate_hz: f64,
+    /// Warm-up solves before going real-time. Default 200.
+    pub warm_up_cycles: u32,
+}
+
+impl Default for DaemonSection {
+    fn default() -> Self {
+        Self {
+            name: None,
+            service_prefix: hik_shm_types::DEFAULT_PREFIX.to_owned(),
+            priority: 80,
+            cpus: Vec::new(),
+            lock_memory: true,
+            stale_after_periods: 2,
+            status_rate_hz: 50.0,
+            warm_up_cycles: 200,
+        }
+    }
+}
+
+/// The resolved `[daemon]` section.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ResolvedDaemon {
+    /// Robot name in the service names.
+    pub name: String,
+    /// Service prefix.
+    pub service_prefix: String,
+    /// SCHED_FIFO priority, 0 for SCHED_OTHER.
+    pub priority: u8,
+    /// CPUs of the cycle thread.
+    pub cpus: Vec<usize>,
+    /// mlockall.
+    pub lock_memory: bool,
+    /// Stale threshold \[periods\] (≥ 1).
+    pub stale_after_periods: u32,
+    /// Cycles between status messages (≥ 1).
+    pub status_every: u32,
+    /// Warm-up solves.
+    pub warm_up_cycles: u32,
+}
+
+/// A name usable in an iceoryx2 service name: 1–48 characters of `[A-Za-z0-9_.-]`.
+pub fn valid_service_component(s: &str) -> bool {
+    !s.is_empty()
+        && s.len() <= 48
+        && s.bytes().all(|b| b.is_ascii_alphanumeric() || matches!(b, b'_' | b'-' | b'.'))
+}
+
+/// The default robot name of a configuration named `file_name`: `builtin:NAME` → NAME, a path
+/// → its file stem.
+pub fn default_name(file_name: &str) -> String {
+    if let Some(n) = file_name.strip_prefix(crate::BUILTIN_PREFIX) {
+        return n.to_owned();
+    }
+    std::path::Path::new(file_name)
+        .file_stem()
+        .and_then(|s| s.to_str())
+        .unwrap_or("robot")
+        .to_owned()
+}

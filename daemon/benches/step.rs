@@ -1,0 +1,186 @@
+//! The full default stack of `builtin:reem-like` (18 DoF), one `Cycle::step` per period as the
+//! daemon runs it: joint limits > collision avoidance > a client pose task > posture, warm
+//! solves, while the left hand tracks a circle through the obstacles. Percentiles of the
+//! compute time per step over 20 000 steps, and of each stage.
+//!
+//! Scenarios:
+//! * `configured` — the configured distances (d_i = 0.10 m): rows only for close pairs;
+//! * `all in reach` — every self pair and 4 obstacles within influence (d_i = 10 m), so that
+//!   all 32 row slots are filled every cycle (the worst case of the default stack);
+//! * `all in reach, 100 Hz` — the same at the 2014 rate (larger steps per cycle).
+//!
+//! Run: `taskset -c 1 cargo bench -p hik-daemon --bench step` (pinned, one core).
+
+use std::hint::black_box;
+use std::time::Instant;
+
+use hik_config::ConfigSource;
+use hik_daemon::collision::{DamperParams, setup};
+use hik_daemon::control::{ClientTask, Controller, Cycle, Replaced};
+use hik_daemon::setup::LoadedRobot;
+use hik_daemon::tasks::{Bounds, Target, Task, TaskKind};
+use hik_shm_types::{
+    CMD_SOLVER_FALLBACK, Command, JointState, ObstacleMsg, ObstacleSet, ShapeCode,
+};
+use nalgebra::{IsometryMatrix3, Vector3};
+
+const STEPS: usize = 20_000;
+
+fn controller(robot: &LoadedRobot, wide: bool) -> Controller {
+    let c = &robot.config.control;
+    let mut model = setup::model(robot).expect("collision model");
+    if wide {
+        let w = DamperParams { influence_distance: 10.0, ..DamperParams::default() };
+        let matrix = robot.collision_matrix.as_ref().map(|(m, f)| (m, f.as_str()));
+        let mut pairs = setup::self_pairs(robot, matrix).expect("pairs");
+        for p in &mut pairs {
+            p.params = w;
+        }
+        let cc = &robot.config.collision;
+        model = hik_daemon::collision::CollisionModel::new(
+            setup::bodies(robot),
+            pairs,
+            cc.max_obstacles,
+            w,
+            cc.max_rows,
+        );
+    }
+    Controller::new(robot, model, c.max_tasks, c.posture_reference.clone(), c.posture_gain)
+}
+
+fn percentile(v: &mut [f64], f: f64) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[((f * v.len() as f64) as usize).min(v.len() - 1)]
+}
+
+fn run(name: &str, wide: bool, rate: f64) {
+    let mut robot =
+        hik_daemon::setup::load(&ConfigSource::parse("builtin:reem-like")).expect("loads");
+    robot.config.rate_hz = rate;
+    robot.config.period_s = 1.0 / rate;
+    let dt = robot.config.period_s;
+    let nq = robot.kinematics.nq();
+    let mut cycle = Cycle::new(controller(&robot, wide), robot.config.daemon.stale_after_periods);
+    let hand = cycle.controller().kinematics().link_id("arm_left_7_link").expect("link");
+    let pose = |t: f64| {
+        let (s, c) = (t * 1.5).sin_cos();
+        IsometryMatrix3::from_parts(
+            nalgebra::Translation3::new(0.35 + 0.1 * c, 0.25 + 0.1 * s, 0.15),
+            nalgebra::Rotation3::from_euler_angles(0.0, std::f64::consts::FRAC_PI_2, 0.0),
+        )
+    };
+    let task = |t: f64| ClientTask {
+        level: 0,
+        active: true,
+        task: Task {
+            kind: TaskKind::Pose { link: hand, point: Vector3::new(0.0, 0.0, -0.1) },
+            target: Target::Pose(pose(t)),
+            gain: 10.0,
+            bounds: Bounds::Equality,
+            weights: vec![],
+            feed_forward: vec![],
+        },
+    };
+    assert!(matches!(cycle.replace_task(0, Some(task(0.0))), Replaced::Done(None)));
+    let mut set = ObstacleSet::empty();
+    set.count = 4;
+    for (i, o) in set.obstacles[..4].iter_mut().enumerate() {
+        let a = i as f64 * 1.3;
+        *o = ObstacleMsg {
+            id: i as u32,
+            shape: if i % 2 == 0 { ShapeCode::Sphere } else { ShapeCode::Box } as u32,
+            size: [0.05, 0.05, 0.05],
+            position: [0.45 + 0.1 * a.cos(), 0.1 * a.sin(), 0.2 + 0.05 * i as f64],
+            linear_velocity: [0.0, 0.05, 0.0],
+            ttl_s: 1e9,
+            ..ObstacleMsg::EMPTY
+        };
+    }
+    cycle.on_obstacles(&set, 0.0);
+    let mut state = JointState::zeroed();
+    state.dof = nq as u32;
+    let mut cmd = Command::zeroed();
+    let (mut total, mut stages) =
+        (Vec::with_capacity(STEPS), [(); 4].map(|_| Vec::with_capacity(STEPS)));
+    let (mut rows, mut iters, mut fallbacks) = (0u64, 0u64, 0u64);
+    let mut old = Vec::new();
+    for k in 0..(STEPS + 500) as u64 {
+        let t = k as f64 * dt;
+        // The target moves every cycle, as a streamed trajectory would: a new task per cycle.
+        let next = task(t);
+        if let Replaced::Done(Some(o)) = cycle.replace_task(0, Some(next)) {
+            old.push(o);
+        }
+        state.sequence = k;
+        cycle.on_joint_state(&state, k);
+        let t0 = Instant::now();
+        black_box(cycle.step(k, t, false, &mut cmd));
+        let us = t0.elapsed().as_secs_f64() * 1e6;
+        for (p, v) in state.position[..nq].iter_mut().zip(&cmd.velocity) {
+            *p += v * dt;
+        }
+        if k >= 500 {
+            total.push(us);
+            let st = cycle.controller().times();
+            for (s, ns) in
+                stages.iter_mut().zip([st.kinematics_ns, st.collision_ns, st.tasks_ns, st.solve_ns])
+            {
+                s.push(ns as f64 * 1e-3);
+            }
+            rows += u64::from(cycle.controller().collision_ref().counts().rows);
+            iters += cycle.controller().solver().iterations() as u64;
+            fallbacks += u64::from(cmd.flags & CMD_SOLVER_FALLBACK != 0);
+        }
+        if old.len() > 1000 {
+            old.clear();
+        }
+    }
+    let n = total.len() as f64;
+    let [kin, col, tasks, solve] = &mut stages;
+    println!(
+        "| {name:<22} | {:>6.1} | {:>6.1} | {:>6.1} | {:>7.1} | {:>7.1} | {:>5.1} | {:>5.2} | {:>4} | {:>5.1} {:>5.1} {:>5.1} {:>6.1} |",
+        percentile(&mut total, 0.5),
+        percentile(&mut total, 0.9),
+        percentile(&mut total, 0.99),
+        percentile(&mut total, 0.999),
+        total[total.len() - 1],
+        rows as f64 / n,
+        iters as f64 / n,
+        fallbacks,
+        percentile(kin, 0.99),
+        percentile(col, 0.99),
+        percentile(tasks, 0.99),
+        percentile(solve, 0.99),
+    );
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).filter(|a| !a.starts_with("--")).collect();
+    let filter = |name: &str| args.is_empty() || args.iter().any(|a| name.contains(a.as_str()));
+    println!(
+        "| {:<22} | {:>6} | {:>6} | {:>6} | {:>7} | {:>7} | {:>5} | {:>5} | {:>4} | {:^24} |",
+        "step (µs), 18 DoF",
+        "p50",
+        "p90",
+        "p99",
+        "p99.9",
+        "max",
+        "rows",
+        "iter",
+        "fall",
+        "p99: kin col tasks solve"
+    );
+    println!(
+        "|{:-<24}|{:->8}|{:->8}|{:->8}|{:->9}|{:->9}|{:->7}|{:->7}|{:->6}|{:->26}|",
+        "", "", "", "", "", "", "", "", "", ""
+    );
+    for (name, wide, rate) in [
+        ("configured", false, 1000.0),
+        ("all in reach", true, 1000.0),
+        ("all in reach, 100 Hz", true, 100.0),
+    ] {
+        if filter(name) {
+            run(name, wide, rate);
+        }
+    }
+}

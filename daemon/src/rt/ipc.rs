@@ -1,0 +1,269 @@
+//! The daemon's iceoryx2 services: names, creation with the daemon's sizes, the ports of the
+//! cycle thread and of the service thread, the single-instance check and stale cleanup.
+//!
+//! iceoryx2 is pinned to 0.9.3: 0.10.0 allocates 48 bytes per loan on the publish path
+//! (NOTES.md §7.4), 0.9.3 allocates nothing on `send_copy`/`receive` (the cycle's allocation
+//! counter, published in the status, checks it in every run). The cycle polls its
+//! subscribers once per period; no WaitSet or listener is used on the real-time thread.
+
+use hik_shm_types::{
+    Channel, Command, JointState, ObstacleSet, Status, TaskRequest, TaskResponse, service_name,
+};
+use iceoryx2::node::NodeView;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::server::Server;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+
+/// The iceoryx2 service type used everywhere (inter-process).
+pub type Ipc = ipc::Service;
+
+/// Why the daemon's services could not be set up.
+#[derive(Debug, thiserror::Error)]
+pub enum IpcError {
+    /// Another live daemon serves the same robot.
+    #[error(
+        "another hikd is already running for robot \"{robot}\" (service prefix \"{prefix}\"): \
+         stop it first, or start this one with another --name or --prefix"
+    )]
+    AlreadyRunning {
+        /// Robot name.
+        robot: String,
+        /// Service prefix.
+        prefix: String,
+    },
+    /// A name iceoryx2 refuses.
+    #[error("\"{name}\" is not a valid iceoryx2 {what} name")]
+    BadName {
+        /// The name.
+        name: String,
+        /// Node or service.
+        what: &'static str,
+    },
+    /// An iceoryx2 call failed.
+    #[error("{what} \"{name}\": {detail}")]
+    Iceoryx {
+        /// What was being done.
+        what: &'static str,
+        /// Service or node name.
+        name: String,
+        /// iceoryx2's error.
+        detail: String,
+    },
+}
+
+/// Names of the daemon's services and nodes.
+#[derive(Debug, Clone)]
+pub struct Names {
+    /// Service prefix.
+    pub prefix: String,
+    /// Robot name.
+    pub robot: String,
+}
+
+impl Names {
+    /// Service name of a channel.
+    pub fn service(&self, c: Channel) -> String {
+        service_name(&self.prefix, &self.robot, c)
+    }
+
+    /// Node name of the service thread (the one the instance check looks for).
+    pub fn main_node(&self) -> String {
+        format!("hikd/{}/{}", self.prefix, self.robot)
+    }
+
+    /// Node name of the cycle thread.
+    pub fn cycle_node(&self) -> String {
+        format!("hikd/{}/{}/cycle", self.prefix, self.robot)
+    }
+}
+
+fn err(what: &'static str, name: &str, e: impl std::fmt::Debug) -> IpcError {
+    IpcError::Iceoryx { what, name: name.to_owned(), detail: format!("{e:?}") }
+}
+
+/// iceoryx2's configuration (its defaults; `IOX2_*` variables apply).
+pub fn config() -> Config {
+    Config::global_config().clone()
+}
+
+/// A node named `name`, with iceoryx2's own signal handling off (hikd handles SIGTERM/SIGINT).
+pub fn node(cfg: &Config, name: &str) -> Result<Node<Ipc>, IpcError> {
+    let n = NodeName::new(name)
+        .map_err(|_| IpcError::BadName { name: name.to_owned(), what: "node" })?;
+    NodeBuilder::new()
+        .config(cfg)
+        .name(&n)
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<Ipc>()
+        .map_err(|e| err("creating node", name, e))
+}
+
+/// Refuse when a live node with the daemon's name exists; remove the resources of dead ones
+/// (a killed earlier instance or client). Returns how many dead nodes were cleaned.
+pub fn claim(cfg: &Config, names: &Names) -> Result<usize, IpcError> {
+    let ours = names.main_node();
+    let mut alive = false;
+    let mut dead = Vec::new();
+    let listed = Node::<Ipc>::list(cfg, |state| {
+        match state {
+            NodeState::Alive(v) => {
+                if v.details().as_ref().is_some_and(|d| d.name().as_str() == ours) {
+                    alive = true;
+                }
+            }
+            NodeState::Dead(v) => dead.push(v),
+            NodeState::Inaccessible(_) | NodeState::Undefined(_) => {}
+        }
+        CallbackProgression::Continue
+    });
+    listed.map_err(|e| err("listing nodes", &ours, e))?;
+    if alive {
+        return Err(IpcError::AlreadyRunning {
+            robot: names.robot.clone(),
+            prefix: names.prefix.clone(),
+        });
+    }
+    let mut cleaned = 0;
+    for d in dead {
+        if d.try_remove_stale_resources().is_ok() {
+            cleaned += 1;
+        }
+    }
+    Ok(cleaned)
+}
+
+fn service_name_of(names: &Names, c: Channel) -> Result<(String, ServiceName), IpcError> {
+    let s = names.service(c);
+    let n =
+        ServiceName::new(&s).map_err(|_| IpcError::BadName { name: s.clone(), what: "service" })?;
+    Ok((s, n))
+}
+
+type PsFactory<T> = iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, T, ()>;
+
+/// The cycle thread's ports.
+pub struct CyclePorts {
+    services:
+        (PsFactory<JointState>, PsFactory<ObstacleSet>, PsFactory<Command>, PsFactory<Status>),
+    /// Joint state in.
+    pub state: Subscriber<Ipc, JointState, ()>,
+    /// Obstacles in.
+    pub obstacles: Subscriber<Ipc, ObstacleSet, ()>,
+    /// Command out.
+    pub command: Publisher<Ipc, Command, ()>,
+    /// Status out.
+    pub status: Publisher<Ipc, Status, ()>,
+}
+
+/// Open or create the four publish–subscribe services and the cycle's ports on `node`.
+pub fn cycle_ports(node: &Node<Ipc>, names: &Names) -> Result<CyclePorts, IpcError> {
+    let (s, n) = service_name_of(names, Channel::JointState)?;
+    let state_s = node
+        .service_builder(&n)
+        .publish_subscribe::<JointState>()
+        .max_publishers(2)
+        .max_subscribers(8)
+        .subscriber_max_buffer_size(8)
+        .history_size(0)
+        .enable_safe_overflow(true)
+        .open_or_create()
+        .map_err(|e| err("opening service", &s, e))?;
+    let state =
+        state_s.subscriber_builder().create().map_err(|e| err("creating subscriber", &s, e))?;
+    let (s, n) = service_name_of(names, Channel::Obstacles)?;
+    let obstacles_s = node
+        .service_builder(&n)
+        .publish_subscribe::<ObstacleSet>()
+        .max_publishers(8)
+        .max_subscribers(4)
+        .subscriber_max_buffer_size(16)
+        .history_size(0)
+        .enable_safe_overflow(true)
+        .open_or_create()
+        .map_err(|e| err("opening service", &s, e))?;
+    let obstacles =
+        obstacles_s.subscriber_builder().create().map_err(|e| err("creating subscriber", &s, e))?;
+    let (s, n) = service_name_of(names, Channel::Command)?;
+    let command_s = node
+        .service_builder(&n)
+        .publish_subscribe::<Command>()
+        .max_publishers(1)
+        .max_subscribers(8)
+        .subscriber_max_buffer_size(4)
+        .history_size(1)
+        .enable_safe_overflow(true)
+        .open_or_create()
+        .map_err(|e| err("opening service", &s, e))?;
+    let command =
+        command_s.publisher_builder().create().map_err(|e| err("creating publisher", &s, e))?;
+    let (s, n) = service_name_of(names, Channel::Status)?;
+    let status_s = node
+        .service_builder(&n)
+        .publish_subscribe::<Status>()
+        .max_publishers(1)
+        .max_subscribers(16)
+        .subscriber_max_buffer_size(4)
+        .history_size(1)
+        .enable_safe_overflow(true)
+        .open_or_create()
+        .map_err(|e| err("opening service", &s, e))?;
+    let status =
+        status_s.publisher_builder().create().map_err(|e| err("creating publisher", &s, e))?;
+    Ok(CyclePorts {
+        services: (state_s, obstacles_s, command_s, status_s),
+        state,
+        obstacles,
+        command,
+        status,
+    })
+}
+
+/// The cycle's ports, for [`CyclePorts::peer_count`].
+#[derive(Debug, Clone, Copy)]
+pub enum Port {
+    /// Joint state subscriber.
+    State = 0,
+    /// Obstacle subscriber.
+    Obstacles = 1,
+    /// Command publisher.
+    Command = 2,
+    /// Status publisher.
+    Status = 3,
+}
+
+impl CyclePorts {
+    /// The peers of a port: publishers of an input, subscribers of an output. It changes when
+    /// a peer connects or leaves, which is when iceoryx2 sets up or tears down a connection
+    /// inside the port's next send or receive (and allocates). Reads a shared-memory counter;
+    /// allocates nothing.
+    pub fn peer_count(&self, p: Port) -> usize {
+        use iceoryx2::service::port_factory::PortFactory as _;
+        let (a, b, c, d) = &self.services;
+        match p {
+            Port::State => a.dynamic_config().number_of_publishers(),
+            Port::Obstacles => b.dynamic_config().number_of_publishers(),
+            Port::Command => c.dynamic_config().number_of_subscribers(),
+            Port::Status => d.dynamic_config().number_of_subscribers(),
+        }
+    }
+}
+
+/// The task server of the service thread.
+pub type TaskServer = Server<Ipc, TaskRequest, (), TaskResponse, ()>;
+
+/// Open or create the tasks request–response service and its server on `node`.
+pub fn task_server(node: &Node<Ipc>, names: &Names) -> Result<TaskServer, IpcError> {
+    let (s, n) = service_name_of(names, Channel::Tasks)?;
+    node.service_builder(&n)
+        .request_response::<TaskRequest, TaskResponse>()
+        .max_servers(1)
+        .max_clients(16)
+        .max_active_requests_per_client(4)
+        .max_response_buffer_size(4)
+        .open_or_create()
+        .map_err(|e| err("opening service", &s, e))?
+        .server_builder()
+        .create()
+        .map_err(|e| err("creating server", &s, e))
+}

@@ -1,0 +1,303 @@
+//! `hikd run`: the daemon. A real-time cycle thread ([`cycle`]) and a service thread (this
+//! module's loop: task requests, logging, systemd, supervision), joined by lock-free rings.
+//!
+//! Start-up: configuration → model → instance check and stale cleanup → mlockall → the cycle
+//! thread creates its ports, warms up, goes SCHED_FIFO (pinned) and reports → the task server
+//! opens → READY=1 once the cycle counter advances. SIGTERM/SIGINT end the loop; both threads
+//! drop their ports and nodes, which removes the daemon's shared-memory resources.
+
+pub mod alloc;
+mod cycle;
+pub mod ipc;
+mod service;
+mod system;
+mod timing;
+
+use std::process::ExitCode;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::time::{Duration, Instant};
+
+use hik_config::ConfigSource;
+use hik_daemon::control::{ClientTask, Controller, Cycle};
+use hik_daemon::setup;
+use tracing::{error, info, warn};
+
+use cycle::{Change, CycleSetup, RtEvent, Shared};
+use ipc::Names;
+
+/// Capacity of the slot-change ring (the return ring holds twice as many).
+const CHANGES: usize = 256;
+/// Capacity of the event ring.
+const EVENTS: usize = 1024;
+/// Service thread poll period: task request latency is at most this.
+const SERVICE_POLL: Duration = Duration::from_micros(500);
+
+/// Options of `hikd run` that override the configuration.
+#[derive(Debug, Clone, Default)]
+pub struct RunOptions {
+    /// `builtin:NAME` or a file.
+    pub config: String,
+    /// Robot name in the service names.
+    pub name: Option<String>,
+    /// Service prefix.
+    pub prefix: Option<String>,
+    /// Control rate \[Hz\].
+    pub rate_hz: Option<f64>,
+    /// SCHED_FIFO priority (0: OTHER).
+    pub priority: Option<u8>,
+    /// Stop after this many seconds (tests, benchmarks).
+    pub duration_s: Option<f64>,
+}
+
+/// Run the daemon until SIGTERM/SIGINT (or `duration_s`).
+pub fn run(opts: &RunOptions) -> ExitCode {
+    let stop = match system::stop_flag() {
+        Ok(s) => s,
+        Err(e) => {
+            error!("cannot install the SIGTERM/SIGINT handlers: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
+    match run_inner(opts, &stop) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(msg) => {
+            error!("{msg}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run_inner(opts: &RunOptions, stop: &Arc<AtomicBool>) -> Result<(), String> {
+    let source = ConfigSource::parse(&opts.config);
+    let mut robot = setup::load(&source).map_err(|e| format!("{e}"))?;
+    if let Some(rate) = opts.rate_hz {
+        if !(rate.is_finite()
+            && (hik_config::MIN_RATE_HZ..=hik_config::MAX_RATE_HZ).contains(&rate))
+        {
+            return Err(format!(
+                "--rate {rate}: expected a rate in [{}, {}] Hz",
+                hik_config::MIN_RATE_HZ,
+                hik_config::MAX_RATE_HZ
+            ));
+        }
+        robot.config.rate_hz = rate;
+        robot.config.period_s = 1.0 / rate;
+    }
+    let d = robot.config.daemon.clone();
+    let names = Names {
+        prefix: opts.prefix.clone().unwrap_or(d.service_prefix.clone()),
+        robot: opts.name.clone().unwrap_or(d.name.clone()),
+    };
+    for (what, v) in [("--name", &names.robot), ("--prefix", &names.prefix)] {
+        if !v.split('/').all(hik_config::daemon::valid_service_component) {
+            return Err(format!("{what} \"{v}\": use '/'-separated parts of A-Z a-z 0-9 _ - ."));
+        }
+    }
+    let priority = opts.priority.unwrap_or(d.priority);
+    let rate = robot.config.rate_hz;
+    let status_every =
+        if opts.rate_hz.is_some() { (rate / 50.0).round().max(1.0) as u32 } else { d.status_every };
+    iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
+
+    let cfg = ipc::config();
+    let cleaned = ipc::claim(&cfg, &names).map_err(|e| e.to_string())?;
+    if cleaned > 0 {
+        info!(cleaned, "removed the shared-memory resources of dead iceoryx2 nodes");
+    }
+    let main_node = ipc::node(&cfg, &names.main_node()).map_err(|e| e.to_string())?;
+
+    let ctl = Controller::from_robot(&robot).map_err(|e| format!("collision model: {e}"))?;
+    let kin = ctl.kinematics().clone();
+    let max_tasks = ctl.max_tasks();
+    let cycle = Cycle::new(ctl, d.stale_after_periods);
+
+    let mut runtime = 0;
+    if d.lock_memory {
+        match system::lock_memory() {
+            Ok(bits) => runtime |= bits,
+            Err(w) => warn!("{w}"),
+        }
+    }
+    let (change_tx, change_rx) = rtrb::RingBuffer::<Change>::new(CHANGES);
+    let (return_tx, mut return_rx) = rtrb::RingBuffer::<ClientTask>::new(2 * CHANGES);
+    let (event_tx, mut event_rx) = rtrb::RingBuffer::<RtEvent>::new(EVENTS);
+    let shared = Arc::new(Shared {
+        stop: AtomicBool::new(false),
+        heartbeat: AtomicU64::new(0),
+        rejected_requests: AtomicU64::new(0),
+    });
+    let period_ns = (1e9 / rate).round() as u64;
+    let setup = CycleSetup {
+        cycle,
+        names: names.clone(),
+        period_ns,
+        rate_hz: rate,
+        priority,
+        cpus: d.cpus.clone(),
+        status_every,
+        warm_up_cycles: d.warm_up_cycles,
+        runtime,
+        changes: change_rx,
+        returns: return_tx,
+        events: event_tx,
+        shared: Arc::clone(&shared),
+    };
+    let (started_tx, started_rx) = std::sync::mpsc::channel();
+    let handle = std::thread::Builder::new()
+        .name("hik-cycle".into())
+        .stack_size(8 << 20)
+        .spawn(move || cycle::run(setup, started_tx))
+        .map_err(|e| format!("cannot start the cycle thread: {e}"))?;
+    let warnings = match started_rx.recv() {
+        Ok(Ok(w)) => w,
+        Ok(Err(e)) => {
+            let _ = handle.join();
+            return Err(e.to_string());
+        }
+        Err(_) => {
+            let _ = handle.join();
+            return Err("the cycle thread ended during start-up".into());
+        }
+    };
+    for w in &warnings {
+        warn!("{w}");
+    }
+    let server = ipc::task_server(&main_node, &names);
+    let server = match server {
+        Ok(s) => s,
+        Err(e) => {
+            shared.stop.store(true, Ordering::Relaxed);
+            let _ = handle.join();
+            return Err(e.to_string());
+        }
+    };
+    let mut book = service::TaskBook::new(kin, max_tasks, Vec::new());
+    let mut change_tx = change_tx;
+    info!(
+        robot = %names.robot,
+        prefix = %names.prefix,
+        rate_hz = rate,
+        priority,
+        services = %format!("{}/{}/{{joint_state,command,tasks,obstacles,status}}", names.prefix, names.robot),
+        "hikd running"
+    );
+
+    let started = Instant::now();
+    let deadline = opts.duration_s.map(|s| started + Duration::from_secs_f64(s.max(0.0)));
+    let watchdog = system::watchdog().map(|d| d / 2);
+    let mut last_beat = 0u64;
+    let mut last_watchdog = Instant::now();
+    let mut last_cleanup = Instant::now();
+    let mut ready = false;
+    let mut last_overrun_log = Instant::now() - Duration::from_secs(10);
+    let mut overruns_unlogged = 0u64;
+    let mut failure = None;
+    while !stop.load(Ordering::Relaxed) && deadline.is_none_or(|d| Instant::now() < d) {
+        // Task requests.
+        loop {
+            match server.receive() {
+                Ok(Some(active)) => {
+                    let resp = book.handle(&active, &mut |c| change_tx.push(c).is_ok());
+                    if resp.code != 0 {
+                        shared.rejected_requests.fetch_add(1, Ordering::Relaxed);
+                    }
+                    if let Err(e) = active.send_copy(resp) {
+                        warn!("task response not delivered: {e:?}");
+                    }
+                }
+                Ok(None) => break,
+                Err(e) => {
+                    warn!("task request receive failed: {e:?}");
+                    break;
+                }
+            }
+        }
+        // Old tasks back from the cycle: dropped here, off the real-time thread.
+        while return_rx.pop().is_ok() {}
+        // Events → log.
+        while let Ok(ev) = event_rx.pop() {
+            match ev {
+                RtEvent::Overrun { cycle, late_ns, skipped } => {
+                    overruns_unlogged += 1;
+                    if last_overrun_log.elapsed() >= Duration::from_secs(1) {
+                        warn!(
+                            cycle,
+                            late_us = late_ns / 1000,
+                            skipped,
+                            overruns = overruns_unlogged,
+                            "cycle overrun: periods skipped"
+                        );
+                        overruns_unlogged = 0;
+                        last_overrun_log = Instant::now();
+                    }
+                }
+                RtEvent::Stale { cycle } => warn!(cycle, "joint state stale: holding"),
+                RtEvent::InvalidState { cycle } => {
+                    warn!(cycle, "joint state refused (non-finite or wrong joint count): holding")
+                }
+                RtEvent::Resumed { cycle } => info!(cycle, "joint state fresh again: commanding"),
+                RtEvent::FirstState { cycle } => info!(cycle, "first joint state: commanding"),
+                RtEvent::ObstaclesRefused { cycle, count } => {
+                    warn!(cycle, count, "obstacles refused (bad shape, non-finite or no free slot)")
+                }
+                RtEvent::SendFailed { channel } => {
+                    warn!(channel = channel.suffix(), "publish failed")
+                }
+                RtEvent::ReceiveFailed { channel } => {
+                    warn!(channel = channel.suffix(), "receive failed")
+                }
+                RtEvent::Allocated { cycle, part, count } => {
+                    error!(cycle, part, count, "the cycle allocated (a bug: report it)")
+                }
+                RtEvent::ChangeRefused { slot } => {
+                    error!(slot, "the cycle refused a checked task change")
+                }
+            }
+        }
+        // Readiness and watchdog: only while the cycle counter advances.
+        let beat = shared.heartbeat.load(Ordering::Acquire);
+        if !ready && beat > 0 {
+            ready = true;
+            system::notify(&[
+                sd_notify::NotifyState::Ready,
+                sd_notify::NotifyState::Status("running"),
+            ]);
+        }
+        if let Some(w) = watchdog
+            && last_watchdog.elapsed() >= w
+            && beat != last_beat
+        {
+            {
+                system::notify(&[sd_notify::NotifyState::Watchdog]);
+                last_beat = beat;
+                last_watchdog = Instant::now();
+            }
+        }
+        if last_cleanup.elapsed() >= Duration::from_secs(1) {
+            let _ = iceoryx2::prelude::Node::<ipc::Ipc>::try_cleanup_dead_nodes(&cfg);
+            last_cleanup = Instant::now();
+        }
+        if handle.is_finished() {
+            failure = Some("the cycle thread ended unexpectedly".to_owned());
+            break;
+        }
+        std::thread::sleep(SERVICE_POLL);
+    }
+    system::notify(&[sd_notify::NotifyState::Stopping]);
+    info!("stopping");
+    shared.stop.store(true, Ordering::Relaxed);
+    if handle.join().is_err() {
+        failure = Some("the cycle thread panicked".to_owned());
+    }
+    while return_rx.pop().is_ok() {}
+    drop(server);
+    drop(main_node);
+    match failure {
+        Some(f) => Err(f),
+        None => {
+            info!("stopped; shared-memory resources removed");
+            Ok(())
+        }
+    }
+}

@@ -1,0 +1,619 @@
+//! End to end: `hikd run` on the embedded default robot at 1 kHz as its own process, driven
+//! through its shared-memory channels by a test client that plays the robot (it applies each
+//! command's integrated positions and publishes the joint state).
+//!
+//! One daemon per test, each under its own service prefix, so that tests run in parallel.
+#![allow(clippy::print_stderr)]
+
+use std::process::{Child, Command as Process, Stdio};
+use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use hik_client::{ClientError, Connection, shm};
+use hik_config::ConfigSource;
+use hik_daemon::collision::setup as collision_setup;
+use hik_daemon::solver::problems::SplitMix64;
+use nalgebra::{UnitQuaternion, Vector3};
+use shm::*;
+
+const ROBOT: &str = "reem-like";
+
+fn prefix(tag: &str) -> String {
+    static N: AtomicU32 = AtomicU32::new(0);
+    format!("hik-e2e-{tag}-{}-{}", std::process::id(), N.fetch_add(1, Ordering::Relaxed))
+}
+
+/// A `hikd run` child process; killed on drop if still running.
+struct Daemon {
+    child: Child,
+    prefix: String,
+    /// Its standard error, read by a thread (so that a full pipe never blocks its logging).
+    log: Arc<Mutex<String>>,
+}
+
+impl Daemon {
+    fn start(prefix: &str) -> Self {
+        Self::start_with(prefix, &[])
+    }
+
+    fn start_with(prefix: &str, env: &[(&str, &str)]) -> Self {
+        let child = Process::new(hik_tests::hikd())
+            .args(["run", "--config", "builtin:reem-like", "--prefix", prefix, "--log", "warn"])
+            .envs(env.iter().copied())
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("start hikd");
+        let mut child = child;
+        let log = Arc::new(Mutex::new(String::new()));
+        let (mut err, l2) = (child.stderr.take().expect("stderr"), log.clone());
+        std::thread::spawn(move || {
+            use std::io::Read as _;
+            let mut buf = [0u8; 4096];
+            while let Ok(n) = err.read(&mut buf) {
+                if n == 0 {
+                    break;
+                }
+                l2.lock().unwrap().push_str(&String::from_utf8_lossy(&buf[..n]));
+            }
+        });
+        Self { child, prefix: prefix.to_owned(), log }
+    }
+
+    /// A connection once the daemon's services exist (the status channel is the last one the
+    /// cycle creates; the task server opens after it).
+    fn connect(&mut self) -> (Connection, hik_client::TaskClient, hik_client::StatusSubscriber) {
+        let end = Instant::now() + Duration::from_secs(60);
+        loop {
+            if let Some(st) = self.child.try_wait().expect("poll hikd") {
+                panic!("hikd exited during start-up: {st}\n{}", self.stderr());
+            }
+            let c = Connection::open(&self.prefix, ROBOT).expect("client node");
+            match (c.tasks(1), c.status_subscriber()) {
+                (Ok(t), Ok(s)) => return (c, t, s),
+                (Err(ClientError::NotRunning { .. }), _)
+                | (_, Err(ClientError::NotRunning { .. })) => {}
+                (Err(e), _) | (_, Err(e)) => panic!("connect: {e}"),
+            }
+            assert!(Instant::now() < end, "hikd did not open its services within 60 s");
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+
+    fn signal(&self, sig: &str) {
+        let ok = Process::new("kill")
+            .args([sig, &self.child.id().to_string()])
+            .status()
+            .expect("run kill")
+            .success();
+        assert!(ok, "kill {sig}");
+    }
+
+    /// SIGTERM and wait for the exit status.
+    fn terminate(self) -> (std::process::ExitStatus, String) {
+        self.signal("-TERM");
+        self.terminate_signalled()
+    }
+
+    /// Wait for the exit status after a signal.
+    fn terminate_signalled(mut self) -> (std::process::ExitStatus, String) {
+        let end = Instant::now() + Duration::from_secs(20);
+        loop {
+            if let Some(st) = self.child.try_wait().expect("poll hikd") {
+                return (st, self.stderr());
+            }
+            assert!(Instant::now() < end, "hikd did not stop within 20 s of SIGTERM");
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
+    fn stderr(&mut self) -> String {
+        // Give the reader a moment to reach the end of the pipe after an exit.
+        std::thread::sleep(Duration::from_millis(50));
+        self.log.lock().unwrap().clone()
+    }
+}
+
+impl Drop for Daemon {
+    fn drop(&mut self) {
+        if matches!(self.child.try_wait(), Ok(None)) {
+            let _ = self.child.kill();
+            let _ = self.child.wait();
+        }
+    }
+}
+
+/// What the simulated robot saw of one command.
+#[derive(Debug, Clone, Copy)]
+struct Seen {
+    cycle: u64,
+    state_sequence: u64,
+    flags: u32,
+    age: u32,
+    finite: bool,
+    /// Largest |v| / v_max over the joints.
+    speed_ratio: f64,
+}
+
+#[derive(Default)]
+struct SimControl {
+    stop: AtomicBool,
+    paused: AtomicBool,
+    nan: AtomicBool,
+}
+
+/// The robot: applies commanded positions, publishes the joint state every millisecond.
+struct Sim {
+    ctl: Arc<SimControl>,
+    seen: Arc<Mutex<Vec<Seen>>>,
+    last_seq: Arc<Mutex<u64>>,
+    thread: Option<JoinHandle<()>>,
+}
+
+impl Sim {
+    fn start(prefix: &str, vmax: Vec<f64>) -> Self {
+        let ctl = Arc::new(SimControl::default());
+        let seen = Arc::new(Mutex::new(Vec::new()));
+        let last_seq = Arc::new(Mutex::new(0));
+        let (c2, s2, l2, p) = (ctl.clone(), seen.clone(), last_seq.clone(), prefix.to_owned());
+        let thread = std::thread::spawn(move || {
+            let conn = Connection::open(&p, ROBOT).expect("sim node");
+            let state_pub = conn.joint_state_publisher().expect("state publisher");
+            let cmds = conn.command_subscriber().expect("command subscriber");
+            let n = vmax.len();
+            let mut q = vec![0.0; n];
+            let mut seq = 0u64;
+            while !c2.stop.load(Ordering::Relaxed) {
+                while let Some(c) = cmds.try_next().expect("receive command") {
+                    let v = &c.velocity[..c.nv as usize];
+                    let finite = v.iter().chain(&c.position[..n]).all(|x| x.is_finite());
+                    let speed_ratio =
+                        v.iter().zip(&vmax).map(|(v, m)| v.abs() / m).fold(0.0, f64::max);
+                    s2.lock().unwrap().push(Seen {
+                        cycle: c.cycle,
+                        state_sequence: c.state_sequence,
+                        flags: c.flags,
+                        age: c.state_age_cycles,
+                        finite,
+                        speed_ratio,
+                    });
+                    if c.state_sequence == seq && c.dof as usize == n && finite {
+                        q.copy_from_slice(&c.position[..n]);
+                    }
+                }
+                if !c2.paused.load(Ordering::Relaxed) {
+                    seq += 1;
+                    let mut s = JointState::zeroed();
+                    s.sequence = seq;
+                    s.dof = n as u32;
+                    s.position[..n].copy_from_slice(&q);
+                    if c2.nan.load(Ordering::Relaxed) {
+                        s.position[3] = f64::NAN;
+                    }
+                    state_pub.send(&s).expect("publish state");
+                    *l2.lock().unwrap() = seq;
+                }
+                std::thread::sleep(Duration::from_micros(900));
+            }
+        });
+        Self { ctl, seen, last_seq, thread: Some(thread) }
+    }
+
+    fn seen_since(&self, from: usize) -> Vec<Seen> {
+        self.seen.lock().unwrap()[from..].to_vec()
+    }
+
+    fn mark(&self) -> usize {
+        self.seen.lock().unwrap().len()
+    }
+}
+
+impl Drop for Sim {
+    fn drop(&mut self) {
+        self.ctl.stop.store(true, Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+fn wait_status(
+    status: &hik_client::StatusSubscriber,
+    timeout: Duration,
+    what: &str,
+    mut ok: impl FnMut(&Status) -> bool,
+) -> Status {
+    let end = Instant::now() + timeout;
+    let mut last = None;
+    while Instant::now() < end {
+        if let Some(s) = status.latest().expect("status") {
+            if ok(&s) {
+                return s;
+            }
+            last = Some(s);
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    panic!("{what}: not reached within {timeout:?}; last status: {last:#?}");
+}
+
+fn pose_spec(link: &str, point: [f64; 3], position: [f64; 3], orientation: [f64; 4]) -> TaskSpec {
+    let mut s = TaskSpec::zeroed();
+    s.kind = TaskKindCode::Pose as u32;
+    s.level = 0;
+    s.gain = 10.0;
+    s.frame = encode_name(link).unwrap();
+    s.point = point;
+    s.position = position;
+    s.orientation = orientation;
+    s
+}
+
+/// A hand target reachable without collisions: the hand's pose at a random configuration
+/// inside the limits, far from self-collision.
+fn reachable_hand_target(link: &str, point: [f64; 3]) -> ([f64; 3], [f64; 4]) {
+    let robot = hik_daemon::setup::load(&ConfigSource::parse("builtin:reem-like")).unwrap();
+    let mut kin = robot.kinematics.clone();
+    let mut probe = collision_setup::model(&robot).unwrap();
+    let hand = kin.link_id(link).unwrap();
+    let mut r = SplitMix64::new(5);
+    let goal = loop {
+        let g: Vec<f64> = kin
+            .limits()
+            .iter()
+            .map(|l| 0.5 * r.uniform(l.lower.max(-1.0), l.upper.min(1.0)))
+            .collect();
+        kin.update(&g);
+        probe.update(&kin);
+        if (0..probe.pairs().len()).all(|i| probe.pair_status(i).distance > 0.15) {
+            break g;
+        }
+    };
+    kin.update(&goal);
+    let p = kin.point_world(hand, &Vector3::from(point));
+    let rot = UnitQuaternion::from_rotation_matrix(&kin.link_pose(hand).rotation);
+    let c = rot.coords; // [x, y, z, w]
+    ([p.x, p.y, p.z], [c[0], c[1], c[2], c[3]])
+}
+
+fn velocity_limits() -> Vec<f64> {
+    let robot = hik_daemon::setup::load(&ConfigSource::parse("builtin:reem-like")).unwrap();
+    robot.kinematics.limits().iter().map(|l| l.velocity).collect()
+}
+
+#[test]
+fn the_daemon_moves_the_robot_refuses_bad_input_and_holds_on_stale_state() {
+    let prefix = prefix("cycle");
+    let mut daemon = Daemon::start(&prefix);
+    let (conn, tasks, status) = daemon.connect();
+    let sim = Sim::start(&prefix, velocity_limits());
+    wait_status(&status, Duration::from_secs(20), "commanding", |s| s.runtime & RT_COMMANDING != 0);
+
+    // A hand pose task converges; its level is reported satisfied.
+    let link = "arm_left_7_link";
+    let point = [0.0, 0.0, -0.1];
+    let (pos, ori) = reachable_hand_target(link, point);
+    let id = tasks.push(&pose_spec(link, point, pos, ori)).expect("push the hand task");
+    let list = tasks.list().unwrap();
+    assert_eq!(list.count, 1);
+    assert_eq!((list.list[0].id, list.list[0].rows, list.list[0].owner), (id, 6, 1));
+    let st = wait_status(&status, Duration::from_secs(60), "hand task converged", |s| {
+        s.tasks[..s.task_count as usize].iter().any(|t| t.id == id && t.error_norm < 1e-3)
+    });
+    let t = st.tasks.iter().find(|t| t.id == id).unwrap();
+    assert_eq!(t.level_satisfied, 1, "{t:?}");
+    // An update moves the target: the error grows, then converges again.
+    let mut moved = pose_spec(link, point, [pos[0], pos[1], pos[2] + 0.03], ori);
+    moved.gain = 10.0;
+    tasks.update(id, UPDATE_TARGET, &moved).expect("update the target");
+    wait_status(&status, Duration::from_secs(60), "moved target reached", |s| {
+        s.tasks[..s.task_count as usize].iter().any(|t| t.id == id && t.error_norm < 1e-3)
+    });
+    tasks.pop(id).expect("pop");
+    assert_eq!(tasks.list().unwrap().count, 0);
+
+    // Every kind of invalid request gets its own code; none of them disturbs the cycle.
+    let good = pose_spec(link, point, pos, ori);
+    let other = conn.tasks(2).unwrap();
+    let own = tasks.push(&good).unwrap();
+    let code = |client: &hik_client::TaskClient, req: TaskRequest| {
+        ResultCode::from_u32(client.request(&req).unwrap().code).unwrap()
+    };
+    let push = |spec: TaskSpec| {
+        let mut r = TaskRequest::new(TaskOp::Push, 1);
+        r.spec = spec;
+        r
+    };
+    let with = |f: &dyn Fn(&mut TaskSpec)| {
+        let mut s = good;
+        f(&mut s);
+        push(s)
+    };
+    let cases: Vec<(TaskRequest, ResultCode)> = vec![
+        (with(&|s| s.frame = encode_name("no_such_link").unwrap()), ResultCode::UnknownFrame),
+        (with(&|s| s.level = MAX_CLIENT_LEVELS as u32), ResultCode::BadLevel),
+        (with(&|s| s.position[1] = f64::NAN), ResultCode::NonFinite),
+        (with(&|s| s.gain = f64::INFINITY), ResultCode::NonFinite),
+        (with(&|s| s.orientation = [0.0; 4]), ResultCode::NonFinite),
+        (with(&|s| s.gain = 0.0), ResultCode::BadGain),
+        (with(&|s| s.kind = 99), ResultCode::BadKind),
+        (
+            with(&|s| {
+                s.kind = TaskKindCode::Posture as u32;
+                s.joint_count = 0;
+            }),
+            ResultCode::BadShape,
+        ),
+        (
+            with(&|s| {
+                s.kind = TaskKindCode::Posture as u32;
+                s.joint_count = 1;
+                s.joints[0] = 18;
+            }),
+            ResultCode::BadShape,
+        ),
+        (
+            with(&|s| {
+                s.options = TASK_INEQUALITY;
+                s.lo = [0.1; 6];
+                s.hi = [-0.1; 6];
+            }),
+            ResultCode::BadBounds,
+        ),
+        (
+            with(&|s| {
+                s.options = TASK_WEIGHTS;
+                s.weights = [-1.0; 6];
+            }),
+            ResultCode::BadBounds,
+        ),
+        (
+            {
+                let mut r = push(good);
+                r.owner = 0;
+                r
+            },
+            ResultCode::BadOwner,
+        ),
+        (
+            {
+                let mut r = TaskRequest::new(TaskOp::Push, 1);
+                r.op = 77;
+                r
+            },
+            ResultCode::BadOp,
+        ),
+        (
+            {
+                let mut r = TaskRequest::new(TaskOp::Pop, 1);
+                r.task = 31;
+                r
+            },
+            ResultCode::UnknownTask,
+        ),
+        (
+            {
+                let mut r = TaskRequest::new(TaskOp::Pop, 1);
+                r.task = u32::MAX;
+                r
+            },
+            ResultCode::UnknownTask,
+        ),
+    ];
+    for (req, want) in &cases {
+        assert_eq!(code(&tasks, *req), *want, "{req:?}");
+    }
+    let mut steal = TaskRequest::new(TaskOp::Pop, 2);
+    steal.task = own;
+    assert_eq!(code(&other, steal), ResultCode::NotOwner);
+    let mut upd = TaskRequest::new(TaskOp::Update, 2);
+    upd.task = own;
+    upd.update = UPDATE_GAIN;
+    upd.spec.gain = 1.0;
+    assert_eq!(code(&other, upd), ResultCode::NotOwner);
+    let mut bad_update = TaskRequest::new(TaskOp::Update, 1);
+    bad_update.task = own;
+    bad_update.update = UPDATE_GAIN;
+    bad_update.spec.gain = -1.0;
+    assert_eq!(code(&tasks, bad_update), ResultCode::BadGain);
+    // Fill every slot: the next push is refused.
+    let mut ids = vec![own];
+    loop {
+        let mut spec = good;
+        spec.active = 0; // kept but inactive: the stack is not loaded with 32 pose tasks
+        match tasks.push(&spec) {
+            Ok(i) => ids.push(i),
+            Err(ClientError::Refused { code }) => {
+                assert_eq!(code, ResultCode::TooManyTasks);
+                break;
+            }
+            Err(e) => panic!("{e}"),
+        }
+    }
+    assert_eq!(ids.len(), 32, "control.max-tasks of the default robot");
+    for i in ids {
+        tasks.pop(i).unwrap();
+    }
+    let st = wait_status(&status, Duration::from_secs(5), "rejections counted", |s| {
+        s.rejected_requests as usize >= cases.len() + 4 && s.task_count == 0
+    });
+    assert_eq!(st.flags & CMD_NOT_OK, 0, "the cycle is undisturbed: {:#x}", st.flags);
+
+    // Obstacles: one near, one refused; it expires with its time to live.
+    let obstacles = conn.obstacle_publisher().unwrap();
+    let mut set = ObstacleSet::empty();
+    set.count = 2;
+    set.obstacles[0] = ObstacleMsg {
+        id: 7,
+        shape: ShapeCode::Sphere as u32,
+        size: [0.05, 0.0, 0.0],
+        position: [0.6, 0.4, 0.3],
+        ttl_s: 0.5,
+        ..ObstacleMsg::EMPTY
+    };
+    set.obstacles[1] = ObstacleMsg {
+        id: 8,
+        shape: ShapeCode::Box as u32,
+        size: [f64::NAN; 3],
+        ttl_s: 1.0,
+        ..ObstacleMsg::EMPTY
+    };
+    obstacles.send(&set).unwrap();
+    let st = wait_status(&status, Duration::from_secs(5), "obstacle alive", |s| s.obstacles == 1);
+    assert!(st.min_obstacle_distance.is_finite() && st.min_obstacle_distance > 0.0);
+    assert!(st.invalid_obstacles >= 1);
+    wait_status(&status, Duration::from_secs(5), "obstacle expired", |s| s.obstacles == 0);
+
+    // A NaN joint state: the command holds, finite, flagged; valid state resumes.
+    let mark = sim.mark();
+    sim.ctl.nan.store(true, Ordering::Relaxed);
+    std::thread::sleep(Duration::from_millis(30));
+    sim.ctl.nan.store(false, Ordering::Relaxed);
+    let st = wait_status(&status, Duration::from_secs(5), "resumed after NaN", |s| {
+        s.invalid_states > 0 && s.flags & CMD_NOT_OK == 0
+    });
+    assert!(st.invalid_states > 0);
+    let seen = sim.seen_since(mark);
+    let flagged: Vec<_> = seen.iter().filter(|c| c.flags & CMD_INVALID_INPUT != 0).collect();
+    assert!(!flagged.is_empty(), "a command flagged the invalid state");
+    for c in &flagged {
+        assert!(c.flags & CMD_HOLD != 0 && c.finite && c.speed_ratio == 0.0, "{c:?}");
+    }
+
+    // Stop publishing: hold within 3 periods (by the daemon's cycle counter), then resume.
+    let before = status.wait(Duration::from_secs(2)).unwrap();
+    let mark = sim.mark();
+    sim.ctl.paused.store(true, Ordering::Relaxed);
+    std::thread::sleep(Duration::from_millis(50));
+    let last = *sim.last_seq.lock().unwrap();
+    sim.ctl.paused.store(false, Ordering::Relaxed);
+    let after = wait_status(&status, Duration::from_secs(5), "resumed after pause", |s| {
+        s.cycle > before.cycle + 100 && s.flags & CMD_NOT_OK == 0
+    });
+    let seen = sim.seen_since(mark);
+    let answering_last: Vec<_> = seen.iter().filter(|c| c.state_sequence == last).collect();
+    let first_stale = answering_last
+        .iter()
+        .find(|c| c.flags & CMD_STALE_INPUT != 0)
+        .expect("the pause produced stale commands");
+    let skipped = after.skipped_periods - before.skipped_periods;
+    assert!(
+        u64::from(first_stale.age) <= 3 + skipped,
+        "first stale command at age {} (skipped periods {skipped})",
+        first_stale.age
+    );
+    for c in &seen {
+        let stale = c.age > 2;
+        assert_eq!(c.flags & CMD_STALE_INPUT != 0, stale, "{c:?}");
+        if stale {
+            assert!(c.flags & CMD_HOLD != 0 && c.speed_ratio == 0.0, "{c:?}");
+        }
+    }
+    assert!(seen.iter().any(|c| c.state_sequence > last && c.flags & CMD_NOT_OK == 0), "resumed");
+
+    // Every command ever seen: finite, within the velocity limits, cycles increasing.
+    let all = sim.seen_since(0);
+    assert!(all.len() > 1000, "{} commands", all.len());
+    for w in all.windows(2) {
+        assert!(w[1].cycle > w[0].cycle, "{:?}", w);
+    }
+    for c in &all {
+        assert!(c.finite && c.speed_ratio <= 1.0 + 1e-12, "{c:?}");
+    }
+
+    // The whole cycle, inputs to publishing, allocated nothing after warm-up.
+    let end = status.wait(Duration::from_secs(2)).unwrap();
+    assert_eq!(end.cycle_allocations, 0, "allocations on the cycle thread: {}", daemon.stderr());
+    eprintln!(
+        "cycle allocations {} (connection set-up by iceoryx2: {}), wake p50/p99 {}/{} µs, compute p50/p99 {}/{} µs, overruns {}",
+        end.cycle_allocations,
+        end.connection_allocations,
+        end.wake.p50_ns / 1000,
+        end.wake.p99_ns / 1000,
+        end.compute.p50_ns / 1000,
+        end.compute.p99_ns / 1000,
+        end.overruns
+    );
+    assert!(end.compute.p50_ns > 0 && end.wake.max_ns >= end.wake.p50_ns);
+
+    drop(sim);
+    drop(status);
+    drop(tasks);
+    drop(other);
+    drop(obstacles);
+    drop(conn);
+    let (st, err) = daemon.terminate();
+    assert!(st.success(), "hikd exit {st}: {err}");
+    // Its services are gone.
+    let c = Connection::open(&prefix, ROBOT).unwrap();
+    assert!(matches!(c.tasks(1), Err(ClientError::NotRunning { .. })), "tasks service removed");
+    assert!(matches!(c.status_subscriber(), Err(ClientError::NotRunning { .. })), "status removed");
+}
+
+#[test]
+fn one_daemon_per_robot_and_a_killed_one_is_cleaned_up() {
+    let prefix = prefix("instance");
+    let mut first = Daemon::start(&prefix);
+    let _ = first.connect();
+    // A second instance for the same robot refuses with a clear message.
+    let out = Process::new(hik_tests::hikd())
+        .args(["run", "--prefix", &prefix, "--duration", "5", "--log", "warn"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "second instance must refuse");
+    assert!(err.contains("already running"), "{err}");
+    // Killed without cleanup: the next start removes the leftovers and runs.
+    first.signal("-KILL");
+    let _ = first.child.wait();
+    let mut second = Daemon::start(&prefix);
+    let (_c, tasks, _s) = second.connect();
+    assert_eq!(tasks.list().unwrap().count, 0);
+    drop(tasks);
+    let (st, err) = second.terminate();
+    assert!(st.success(), "hikd exit {st}: {err}");
+}
+
+#[test]
+fn systemd_hears_ready_then_watchdog_pings_then_stopping() {
+    use std::os::unix::net::UnixDatagram;
+    let dir = hik_tests::TempDir::new("notify");
+    let path = dir.path().join("notify.sock");
+    let sock = UnixDatagram::bind(&path).expect("bind the notify socket");
+    sock.set_read_timeout(Some(Duration::from_secs(30))).unwrap();
+    let prefix = prefix("notify");
+    let daemon = Daemon::start_with(
+        &prefix,
+        &[("NOTIFY_SOCKET", path.to_str().unwrap()), ("WATCHDOG_USEC", "200000")],
+    );
+    let mut buf = [0u8; 512];
+    let mut next = |sock: &UnixDatagram| {
+        let n = sock.recv(&mut buf).expect("a notification within 30 s");
+        String::from_utf8_lossy(&buf[..n]).into_owned()
+    };
+    let first = next(&sock);
+    assert!(first.lines().any(|l| l == "READY=1"), "{first}");
+    // Pings every half interval (100 ms) while the cycle counter advances.
+    let t0 = Instant::now();
+    let mut pings = 0;
+    while pings < 5 {
+        if next(&sock).lines().any(|l| l == "WATCHDOG=1") {
+            pings += 1;
+        }
+    }
+    let per = t0.elapsed() / 5;
+    assert!(per >= Duration::from_millis(80) && per <= Duration::from_millis(400), "{per:?}");
+    daemon.signal("-TERM");
+    let mut stopping = false;
+    for _ in 0..20 {
+        if next(&sock).lines().any(|l| l == "STOPPING=1") {
+            stopping = true;
+            break;
+        }
+    }
+    assert!(stopping, "STOPPING=1 on SIGTERM");
+    let (st, err) = daemon.terminate_signalled();
+    assert!(st.success(), "hikd exit {st}: {err}");
+}
