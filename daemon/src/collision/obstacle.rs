@@ -1,10 +1,10 @@
 //! External obstacles in the world frame: spheres, capsules and boxes, each with a velocity.
 //!
-//! Sphere and capsule obstacles use the exact capsule distance. A box uses an exact
-//! point–box signed distance minimised along the robot capsule's segment (a convex function of
-//! the segment parameter, minimised by golden-section search to rounding): about 0.3 µs, exact,
-//! against parry's GJK at 1.4 µs with a 1.3e-5 m tolerance (NOTES.md §6.3), so parry is not
-//! needed for these shapes.
+//! Sphere and capsule obstacles use the exact capsule distance. A box uses the exact point–box
+//! signed distance minimised along the robot capsule's segment, in closed form (a convex
+//! piecewise quadratic outside the box, a convex piecewise-linear max inside: see
+//! `segment_box_parameter`): 0.13 µs, exact, against parry's GJK at 1.4 µs with a 1.3e-5 m
+//! tolerance (NOTES.md §6.3), so parry is not needed for these shapes.
 
 use nalgebra::{IsometryMatrix3, Vector3};
 
@@ -122,6 +122,113 @@ fn point_box(p: &Vector3<f64>, h: &Vector3<f64>) -> (f64, Vector3<f64>, Vector3<
     }
 }
 
+/// The parameter t ∈ [0, 1] of the point of segment a–b (box frame) with the smallest signed
+/// distance to the box of half extents `h`, exactly.
+///
+/// Outside the box the squared distance along the segment is a convex piecewise quadratic,
+/// with breaks where a coordinate crosses a slab boundary (at most 6): minimised in closed form
+/// on each piece. Where the segment enters the box, the signed distance is the convex
+/// piecewise-linear max_i(|p_i| − h_i) on the chord inside: its minimum is at an end of the
+/// chord, where a coordinate crosses 0, or where two terms cross; all are evaluated.
+fn segment_box_parameter(a: &Vector3<f64>, b: &Vector3<f64>, h: &Vector3<f64>) -> f64 {
+    let d = b - a;
+    let at = |t: f64| a + d * t;
+    // The chord inside the closed box (slab method).
+    let (mut t_in, mut t_out) = (0.0f64, 1.0f64);
+    for i in 0..3 {
+        if d[i] == 0.0 {
+            if a[i].abs() > h[i] {
+                t_in = 1.0;
+                t_out = 0.0;
+            }
+        } else {
+            let (t1, t2) = ((-h[i] - a[i]) / d[i], (h[i] - a[i]) / d[i]);
+            t_in = t_in.max(t1.min(t2));
+            t_out = t_out.min(t1.max(t2));
+        }
+    }
+    if t_in <= t_out {
+        let sd = |t: f64| {
+            let p = at(t);
+            (0..3).map(|i| p[i].abs() - h[i]).fold(f64::NEG_INFINITY, f64::max)
+        };
+        let (mut best, mut best_sd) = (t_in, sd(t_in));
+        let mut try_t = |t: f64| {
+            if t >= t_in && t <= t_out {
+                let v = sd(t);
+                if v < best_sd {
+                    (best, best_sd) = (t, v);
+                }
+            }
+        };
+        try_t(t_out);
+        for i in 0..3 {
+            if d[i] != 0.0 {
+                try_t(-a[i] / d[i]);
+            }
+            for j in i + 1..3 {
+                // ±p_i − h_i = ±p_j − h_j, linear in t for each sign pair.
+                for (si, sj) in [(1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)] {
+                    let slope = si * d[i] - sj * d[j];
+                    if slope != 0.0 {
+                        try_t((h[i] - h[j] - si * a[i] + sj * a[j]) / slope);
+                    }
+                }
+            }
+        }
+        return best;
+    }
+    // Outside all along: breaks of the piecewise quadratic, sorted.
+    let mut breaks = [0.0f64; 8];
+    let mut n = 0;
+    breaks[n] = 0.0;
+    n += 1;
+    for i in 0..3 {
+        if d[i] != 0.0 {
+            for s in [-1.0, 1.0] {
+                let t = (s * h[i] - a[i]) / d[i];
+                if t > 0.0 && t < 1.0 {
+                    breaks[n] = t;
+                    n += 1;
+                }
+            }
+        }
+    }
+    breaks[n] = 1.0;
+    n += 1;
+    breaks[..n].sort_unstable_by(f64::total_cmp);
+    let g = |t: f64| {
+        let p = at(t);
+        (0..3).map(|i| (p[i].abs() - h[i]).max(0.0).powi(2)).sum::<f64>()
+    };
+    let (mut best, mut best_g) = (0.0, g(0.0));
+    for w in breaks[..n].windows(2) {
+        let (t0, t1) = (w[0], w[1]);
+        let pm = at(0.5 * (t0 + t1));
+        // On this piece each axis is above, below or inside its slab: Σ (a_i + d_i t − s_i h_i)².
+        let (mut qa, mut qb) = (0.0, 0.0);
+        for i in 0..3 {
+            let s = if pm[i] > h[i] {
+                1.0
+            } else if pm[i] < -h[i] {
+                -1.0
+            } else {
+                continue;
+            };
+            qa += d[i] * d[i];
+            qb += 2.0 * d[i] * (a[i] - s * h[i]);
+        }
+        let t = if qa > 0.0 { (-qb / (2.0 * qa)).clamp(t0, t1) } else { t0 };
+        for c in [t, t0, t1] {
+            let v = g(c);
+            if v < best_g {
+                (best, best_g) = (c, v);
+            }
+        }
+    }
+    best
+}
+
 fn capsule_box(
     cap: &Capsule,
     pose: &IsometryMatrix3<f64>,
@@ -131,31 +238,7 @@ fn capsule_box(
     let inv = pose.inverse();
     let a = inv.transform_point(&cap.a.into()).coords;
     let b = inv.transform_point(&cap.b.into()).coords;
-    let f = |t: f64| point_box(&(a + (b - a) * t), h).0;
-    // Golden-section search of the convex sd(p(t)) on [0, 1].
-    let g = 0.5 * (5f64.sqrt() - 1.0);
-    let (mut lo, mut hi) = (0.0f64, 1.0f64);
-    let (mut x1, mut x2) = (hi - g * (hi - lo), lo + g * (hi - lo));
-    let (mut f1, mut f2) = (f(x1), f(x2));
-    for _ in 0..80 {
-        if f1 <= f2 {
-            hi = x2;
-            (x2, f2) = (x1, f1);
-            x1 = hi - g * (hi - lo);
-            f1 = f(x1);
-        } else {
-            lo = x1;
-            (x1, f1) = (x2, f2);
-            x2 = lo + g * (hi - lo);
-            f2 = f(x2);
-        }
-    }
-    let mut t = 0.5 * (lo + hi);
-    for end in [0.0, 1.0] {
-        if f(end) <= f(t) {
-            t = end;
-        }
-    }
+    let t = segment_box_parameter(&a, &b, h);
     let p = a + (b - a) * t;
     let (sd, c, out) = point_box(&p, h);
     let rot = pose.rotation.matrix();

@@ -258,7 +258,7 @@ fn capsule_box_distance_matches_dense_sampling() {
         let outside = Vector3::new(q.x.max(0.0), q.y.max(0.0), q.z.max(0.0)).norm();
         outside + q.max().min(0.0)
     };
-    for case in 0..200 {
+    for case in 0..400 {
         let rot = Rotation3::from_euler_angles(
             r.uniform(-3.0, 3.0),
             r.uniform(-1.5, 1.5),
@@ -269,16 +269,50 @@ fn capsule_box_distance_matches_dense_sampling() {
             rot,
         );
         let h = Vector3::new(r.uniform(0.05, 0.4), r.uniform(0.05, 0.4), r.uniform(0.05, 0.4));
-        let c = Capsule::new(rand_v(&mut r, 1.0), rand_v(&mut r, 1.0), r.uniform(0.0, 0.1));
+        let (mut a, mut b) = (rand_v(&mut r, 1.0), rand_v(&mut r, 1.0));
+        match case % 4 {
+            // Parallel to a box axis (one direction component 0 in the box frame).
+            1 => {
+                let axis = rot * Vector3::ith(case / 4 % 3, 1.0);
+                b = a + axis * r.uniform(0.1, 1.0);
+            }
+            // Through the box centre (deep penetration).
+            2 => {
+                let m = pose.translation.vector;
+                b = m + (m - a);
+            }
+            // A point (degenerate segment).
+            3 if case % 8 == 3 => b = a,
+            _ => {}
+        }
+        if case % 16 == 5 {
+            a = pose.translation.vector; // starts at the centre
+        }
+        let c = Capsule::new(a, b, r.uniform(0.0, 0.1));
         let o = Obstacle::fixed(Shape::Box { half_extents: h }, pose);
         let p = obstacle_distance(&c, &o, None);
-        let mut best = f64::INFINITY;
-        for i in 0..=4000 {
-            let x = c.a + (c.b - c.a) * (i as f64 / 4000.0);
-            best = best.min(sd_point(&x, &pose, &h) - c.radius);
+        // Dense samples, then a ternary refinement around the best one (the function
+        // is convex along the segment): the reference minimum to 1e-12.
+        let f = |t: f64| sd_point(&(c.a + (c.b - c.a) * t), &pose, &h) - c.radius;
+        let n = 2000;
+        let i = (0..=n).min_by(|&i, &j| f(i as f64 / n as f64).total_cmp(&f(j as f64 / n as f64)));
+        let i = i.unwrap() as f64;
+        let (mut lo, mut hi) = (((i - 1.0) / n as f64).max(0.0), ((i + 1.0) / n as f64).min(1.0));
+        for _ in 0..200 {
+            let (m1, m2) = (lo + (hi - lo) / 3.0, hi - (hi - lo) / 3.0);
+            if f(m1) <= f(m2) {
+                hi = m2;
+            } else {
+                lo = m1;
+            }
         }
-        assert!(p.distance <= best + 1e-12, "case {case}: {} > sampled {best}", p.distance);
-        assert!(best - p.distance < 1e-3, "case {case}: {} far below {best}", p.distance);
+        let best = f(0.5 * (lo + hi)).min(f(0.0)).min(f(1.0));
+        assert!(p.distance <= best + 1e-12, "case {case}: {} > reference {best}", p.distance);
+        assert!(
+            best - p.distance < 1e-12,
+            "case {case}: {} below the reference {best}",
+            p.distance
+        );
         assert!(
             ((p.witness2 - p.witness1) - p.normal * p.distance).norm() < 1e-9,
             "case {case}: witnesses"
