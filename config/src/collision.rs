@@ -226,7 +226,7 @@ impl CollisionMatrixFile {
 ///
 /// ```toml
 /// [control]
-/// max-tasks = 32            # client task slots (at least 32)
+/// max-tasks = 32            # task slots (32 to 64; configured tasks take the first ones)
 /// posture-gain = 1.0        # [1/s]: the lowest level, q̇ = gain (q_ref − q)
 ///
 /// [control.posture]         # reference joint positions [rad | m]; default 0 clamped into
@@ -242,11 +242,21 @@ pub struct ControlSection {
     pub posture_gain: f64,
     /// Posture reference by controlled joint name \[rad | m\].
     pub posture: std::collections::BTreeMap<String, f64>,
+    /// Client levels kept free of client tasks (levels of configured tasks are reserved too).
+    pub reserved_levels: Vec<u32>,
+    /// Tasks defined here (`[[control.task]]`, see [`crate::tasks`]).
+    pub task: Vec<crate::tasks::TaskEntry>,
 }
 
 impl Default for ControlSection {
     fn default() -> Self {
-        Self { max_tasks: 32, posture_gain: 1.0, posture: Default::default() }
+        Self {
+            max_tasks: 32,
+            posture_gain: 1.0,
+            posture: Default::default(),
+            reserved_levels: Vec::new(),
+            task: Vec::new(),
+        }
     }
 }
 
@@ -259,4 +269,9 @@ pub struct ResolvedControl {
     pub posture_gain: f64,
     /// Posture reference, one per controlled joint, in q order, inside the limits.
     pub posture_reference: Vec<f64>,
+    /// Client levels clients may not use: `reserved-levels` and the levels of configured
+    /// tasks, sorted.
+    pub reserved_levels: Vec<u32>,
+    /// Configured tasks as wire specs (names resolved; numbers checked when the model is built).
+    pub tasks: Vec<hik_shm_types::TaskSpec>,
 }

@@ -25,6 +25,7 @@ pub mod facts;
 pub mod file;
 mod resolve;
 pub mod resolved;
+pub mod tasks;
 
 use std::path::{Path, PathBuf};
 

@@ -401,7 +401,7 @@ pub fn resolve(
     }
 
     let collision = resolve_collision(&file.collision, facts, &mut s);
-    let control = resolve_control(&file.control, &joints, &mut s);
+    let control = resolve_control(&file.control, &joints, facts, &mut s);
     let daemon = resolve_daemon(&file.daemon, file_name, rate, &mut s);
 
     if !s.errors.is_empty() {
@@ -552,6 +552,7 @@ pub const MIN_TASK_SLOTS: usize = 32;
 fn resolve_control(
     c: &crate::collision::ControlSection,
     joints: &[ControlledJoint],
+    facts: &RobotFacts,
     s: &mut Sink<'_>,
 ) -> crate::collision::ResolvedControl {
     if !(MIN_TASK_SLOTS..=hik_shm_types::MAX_TASKS).contains(&c.max_tasks) {
@@ -597,10 +598,52 @@ fn resolve_control(
             }
         }
     }
+    let mut reserved = Vec::new();
+    for (i, &l) in c.reserved_levels.iter().enumerate() {
+        if l as usize >= hik_shm_types::MAX_CLIENT_LEVELS {
+            s.push(
+                format!("control.reserved-levels[{i}]"),
+                K::OutOfRange {
+                    value: f64::from(l),
+                    expected: format!(
+                        "a client level 0 to {}",
+                        hik_shm_types::MAX_CLIENT_LEVELS - 1
+                    ),
+                },
+            );
+        } else {
+            reserved.push(l);
+        }
+    }
+    let mut tasks = Vec::new();
+    for (i, e) in c.task.iter().enumerate() {
+        let link = |n: &str| facts.link_index(n).is_some();
+        let joint = |n: &str| joints.iter().position(|j| j.name == n);
+        match crate::tasks::entry_spec(e, &link, &joint) {
+            Ok(spec) => {
+                reserved.push(spec.level);
+                tasks.push(spec);
+            }
+            Err(err) => s.push(format!("control.task[{i}].{}", err.key), err.kind),
+        }
+    }
+    if c.task.len() > c.max_tasks {
+        s.push(
+            "control.task",
+            K::OutOfRange {
+                value: c.task.len() as f64,
+                expected: format!("at most control.max-tasks = {} tasks", c.max_tasks),
+            },
+        );
+    }
+    reserved.sort_unstable();
+    reserved.dedup();
     crate::collision::ResolvedControl {
         max_tasks: c.max_tasks,
         posture_gain: c.posture_gain,
         posture_reference: reference,
+        reserved_levels: reserved,
+        tasks,
     }
 }
 

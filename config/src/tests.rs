@@ -224,3 +224,87 @@ status-rate-hz = 5000.0
     let errs = resolve(&big, "t.toml", &facts()).expect_err("beyond the message size").0;
     assert_eq!(errs[0].key, "control.max-tasks");
 }
+
+#[test]
+fn configured_tasks_resolve_their_names_and_reserve_their_levels() {
+    use hik_shm_types::{TASK_INEQUALITY, TASK_WEIGHTS, TaskKindCode, decode_name};
+    let text = r#"
+[control]
+reserved-levels = [7, 2]
+[[control.task]]
+kind = "gaze"
+level = 2
+frame = "l5"
+axis = [1.0, 0.0, 0.0]
+position = [1.0, 0.0, 0.5]
+[[control.task]]
+kind = "posture"
+level = 4
+gain = 0.5
+joints = ["j2"]
+values = [0.3]
+lo = [-0.1]
+weights = [2.0]
+"#;
+    let f = parse_str(text, "t.toml").expect("parses");
+    let r = resolve(&f, "t.toml", &facts()).expect("resolves");
+    assert_eq!(r.control.reserved_levels, vec![2, 4, 7]);
+    let [gaze, posture] = r.control.tasks[..] else { panic!("{:?}", r.control.tasks) };
+    assert_eq!((gaze.kind, gaze.level, gaze.gain), (TaskKindCode::Gaze as u32, 2, 1.0));
+    assert_eq!(decode_name(&gaze.frame), Some("l5"));
+    assert_eq!((gaze.axis, gaze.position), ([1.0, 0.0, 0.0], [1.0, 0.0, 0.5]));
+    assert_eq!((posture.joint_count, posture.joints[0], posture.values[0]), (1, 1, 0.3));
+    assert_eq!(posture.options, TASK_INEQUALITY | TASK_WEIGHTS);
+    assert_eq!(
+        (posture.lo[0], posture.hi[0], posture.lo[1]),
+        (-0.1, f64::INFINITY, f64::NEG_INFINITY)
+    );
+    assert_eq!((posture.weights[0], posture.weights[1]), (2.0, 1.0));
+
+    let bad = r#"
+[control]
+reserved-levels = [9]
+[[control.task]]
+kind = "pose"
+level = 0
+frame = "nowhere"
+[[control.task]]
+kind = "relative-pose"
+level = 0
+frame = "l1"
+[[control.task]]
+kind = "posture"
+level = 1
+joints = ["j9"]
+values = [0.0]
+[[control.task]]
+kind = "position"
+level = 12
+frame = "l1"
+[[control.task]]
+kind = "center-of-mass"
+level = 0
+axes = "xw"
+[[control.task]]
+kind = "posture"
+level = 0
+joints = ["j1", "j2"]
+values = [0.0]
+"#;
+    let f = parse_str(bad, "bad.toml").expect("parses");
+    let errs = resolve(&f, "bad.toml", &facts()).expect_err("refused").0;
+    let keys: Vec<_> = errs.iter().map(|e| e.key.as_str()).collect();
+    for k in [
+        "control.reserved-levels[0]",
+        "control.task[0].frame",
+        "control.task[1].frame2",
+        "control.task[2].joints",
+        "control.task[3].level",
+        "control.task[4].axes",
+        "control.task[5].values",
+    ] {
+        assert!(keys.contains(&k), "no error at {k}: {keys:?}");
+    }
+    let unknown = parse_str("[[control.task]]\nkind = \"wave\"\nlevel = 0\n", "u.toml");
+    assert!(unknown.is_err(), "unknown kinds are refused");
+}

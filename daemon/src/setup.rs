@@ -51,6 +51,25 @@ pub fn load(source: &ConfigSource) -> Result<LoadedRobot, ConfigErrors> {
     };
     let config = hik_config::resolve(&file, &name, &description.facts())?;
     let kinematics = Kinematics::new(&description, &ModelSpec::from_resolved(&config.robot));
+    // Configured tasks: the same checks as a client's request, against the model.
+    let task_errors: Vec<ConfigError> = config
+        .control
+        .tasks
+        .iter()
+        .enumerate()
+        .filter_map(|(i, spec)| {
+            crate::tasks::wire::task_from_spec(spec, &kinematics).err().map(|code| {
+                ConfigError::new(
+                    &name,
+                    format!("control.task[{i}]"),
+                    ConfigErrorKind::Syntax(format!("task refused: {}", code.as_str())),
+                )
+            })
+        })
+        .collect();
+    if !task_errors.is_empty() {
+        return Err(ConfigErrors(task_errors));
+    }
     let collision_matrix = match &config.collision.matrix {
         None => None,
         Some(rel) => {
@@ -177,6 +196,28 @@ impl LoadedRobot {
             s,
             "control: {} client task slots, posture gain {} 1/s towards {:?}",
             c.control.max_tasks, c.control.posture_gain, c.control.posture_reference
+        );
+        let kinds = [
+            "",
+            "position",
+            "orientation",
+            "pose",
+            "posture",
+            "relative-pose",
+            "gaze",
+            "center-of-mass",
+            "support-polygon",
+        ];
+        let _ = writeln!(
+            s,
+            "configured tasks: {} {:?}; reserved client levels {:?}",
+            c.control.tasks.len(),
+            c.control
+                .tasks
+                .iter()
+                .map(|t| format!("{}@{}", kinds.get(t.kind as usize).unwrap_or(&"?"), t.level))
+                .collect::<Vec<_>>(),
+            c.control.reserved_levels
         );
         let d = &c.daemon;
         let _ = writeln!(

@@ -267,6 +267,17 @@ pub enum TaskKindCode {
     Pose = 3,
     /// Joint posture: `joints[..joint_count]` (joint indices) towards `values`.
     Posture = 4,
+    /// Pose of `frame` (point `point`) relative to `frame2`: `position` + `orientation` are
+    /// the target in `frame2`'s frame (6 rows; e.g. two hands holding one object).
+    RelativePose = 5,
+    /// The `axis` of `frame` (link frame), from its point `point`, points at the world point
+    /// `position` (2 rows: the target's image-plane coordinates driven to 0).
+    Gaze = 6,
+    /// Centre of mass (masses from the URDF) towards `position`, rows selected by `axes`.
+    CenterOfMass = 7,
+    /// Centre of mass (x, y) inside the convex polygon `vertices[..vertex_count]` (world x, y;
+    /// 3 to 6 vertices, either orientation): one inequality row per edge.
+    SupportPolygon = 8,
 }
 
 impl TaskKindCode {
@@ -277,6 +288,10 @@ impl TaskKindCode {
             2 => Self::Orientation,
             3 => Self::Pose,
             4 => Self::Posture,
+            5 => Self::RelativePose,
+            6 => Self::Gaze,
+            7 => Self::CenterOfMass,
+            8 => Self::SupportPolygon,
             _ => return None,
         })
     }
@@ -340,6 +355,16 @@ pub struct TaskSpec {
     pub weights: [f64; MAX_TASK_ROWS],
     /// Feed-forward task velocity per row (with `TASK_FEED_FORWARD`) \[m/s | rad/s\].
     pub feed_forward: [f64; MAX_TASK_ROWS],
+    /// Relative pose: the reference link (NUL-padded UTF-8).
+    pub frame2: [u8; NAME_LEN],
+    /// Gaze: the axis in the link frame (normalised by the daemon).
+    pub axis: [f64; 3],
+    /// Support polygon: number of vertices.
+    pub vertex_count: u32,
+    /// Padding (0).
+    pub reserved: u32,
+    /// Support polygon: vertices, world x and y \[m\].
+    pub vertices: [[f64; 2]; MAX_TASK_ROWS],
 }
 
 impl TaskSpec {
@@ -363,6 +388,11 @@ impl TaskSpec {
             hi: [0.0; MAX_TASK_ROWS],
             weights: [1.0; MAX_TASK_ROWS],
             feed_forward: [0.0; MAX_TASK_ROWS],
+            frame2: [0; NAME_LEN],
+            axis: [0.0, 0.0, 1.0],
+            vertex_count: 0,
+            reserved: 0,
+            vertices: [[0.0; 2]; MAX_TASK_ROWS],
         }
     }
 }
@@ -414,7 +444,8 @@ pub enum ResultCode {
     NonFinite = 6,
     /// Gain not > 0.
     BadGain = 7,
-    /// Rows: no axis, too many joints, a joint index out of range, a repeated joint.
+    /// Rows: no axis, too many joints, a joint index out of range, a repeated joint, a zero
+    /// gaze axis, a polygon that is not convex or has too few or too many vertices.
     BadShape = 8,
     /// Inequality bounds with lo > hi, or a weight ≤ 0.
     BadBounds = 9,
@@ -428,6 +459,8 @@ pub enum ResultCode {
     BadOwner = 13,
     /// The daemon could not take the change now (its queue to the cycle is full): retry.
     Busy = 14,
+    /// A centre-of-mass task on a robot whose URDF gives no masses.
+    NoMass = 15,
 }
 
 impl ResultCode {
@@ -450,6 +483,7 @@ impl ResultCode {
             12 => NotOwner,
             13 => BadOwner,
             14 => Busy,
+            15 => NoMass,
             _ => return None,
         })
     }
@@ -473,6 +507,7 @@ impl ResultCode {
             NotOwner => "not the owner",
             BadOwner => "owner token must be non-zero",
             Busy => "busy, retry",
+            NoMass => "no masses in the URDF",
         }
     }
 }

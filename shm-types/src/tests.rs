@@ -60,6 +60,11 @@ fn every_message_is_dense_in_declaration_order() {
         hi: [f64; MAX_TASK_ROWS],
         weights: [f64; MAX_TASK_ROWS],
         feed_forward: [f64; MAX_TASK_ROWS],
+        frame2: [u8; NAME_LEN],
+        axis: [f64; 3],
+        vertex_count: u32,
+        reserved: u32,
+        vertices: [[f64; 2]; MAX_TASK_ROWS],
     });
     dense!(TaskRequest {
         op: u32,
@@ -139,7 +144,10 @@ fn sizes_are_pinned() {
     assert_eq!(PROTOCOL, 1, "sizes below are those of protocol 1");
     assert_eq!(size_of::<JointState>(), 24 + 56 + 2 * 8 * MAX_DOF);
     assert_eq!(size_of::<Command>(), 40 + 8 * (MAX_VELOCITY_DOF + MAX_DOF));
-    assert_eq!(size_of::<TaskSpec>(), 32 + NAME_LEN + 80 + 24 + 5 * 8 * MAX_TASK_ROWS);
+    assert_eq!(
+        size_of::<TaskSpec>(),
+        32 + NAME_LEN + 80 + 24 + 5 * 8 * MAX_TASK_ROWS + NAME_LEN + 24 + 8 + 16 * MAX_TASK_ROWS
+    );
     assert_eq!(size_of::<ObstacleMsg>(), 8 + 17 * 8);
 }
 
@@ -186,8 +194,8 @@ fn codes_round_trip() {
             assert_eq!(s as u32, v);
         }
     }
-    assert_eq!(ResultCode::from_u32(14), Some(ResultCode::Busy));
-    assert_eq!(ResultCode::from_u32(15), None);
+    assert_eq!(ResultCode::from_u32(15), Some(ResultCode::NoMass));
+    assert_eq!(ResultCode::from_u32(16), None);
 }
 
 #[test]

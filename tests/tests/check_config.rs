@@ -201,3 +201,40 @@ fn talos_upper_body_from_shared_resolves_with_mimic_grippers() {
     assert!(stdout.contains("mimic joints: 12"), "{stdout}");
     assert!(stdout.contains("gripper_left_joint") && stdout.contains("(configured)"), "{stdout}");
 }
+
+#[test]
+fn configured_tasks_are_checked_against_the_model() {
+    let dir = TempDir::new("cfg-tasks");
+    let head = "[robot]\nurdf = \"builtin:reem-like\"\n";
+    let p = write(
+        &dir,
+        "ok.toml",
+        &format!(
+            "{head}[[control.task]]\nkind = \"gaze\"\nlevel = 1\nframe = \"head_2_link\"\n\
+             axis = [1.0, 0.0, 0.0]\nposition = [1.0, 0.0, 1.2]\n"
+        ),
+    );
+    let (ok, stdout, stderr) = check(&p);
+    assert!(ok, "{stderr}");
+    assert!(
+        stdout.contains("configured tasks: 1 [\"gaze@1\"]; reserved client levels [1]"),
+        "{stdout}"
+    );
+    // Names are checked by the configuration, numbers by the same code as a client request.
+    let p = write(
+        &dir,
+        "bad.toml",
+        &format!(
+            "{head}[[control.task]]\nkind = \"gaze\"\nlevel = 1\nframe = \"head_2_link\"\n\
+             axis = [0.0, 0.0, 0.0]\n[[control.task]]\nkind = \"pose\"\nlevel = 0\n\
+             frame = \"arm_left_7_link\"\ngain = -1.0\n"
+        ),
+    );
+    let (ok, _, stderr) = check(&p);
+    assert!(!ok);
+    assert!(stderr.contains("bad.toml: control.task[0]: task refused: bad rows"), "{stderr}");
+    assert!(
+        stderr.contains("bad.toml: control.task[1]: task refused: gain must be > 0"),
+        "{stderr}"
+    );
+}

@@ -34,13 +34,25 @@ struct Daemon {
 }
 
 impl Daemon {
+    /// A daemon with the configured scheduling (SCHED_FIFO 80 where permitted).
     fn start(prefix: &str) -> Self {
-        Self::start_with(prefix, &[])
+        Self::start_args(prefix, &[], &[])
     }
 
-    fn start_with(prefix: &str, env: &[(&str, &str)]) -> Self {
+    /// A daemon under SCHED_OTHER: the tests other than the main one run beside it in
+    /// parallel on a small machine, and a debug-build cycle at SCHED_FIFO would take their CPU.
+    fn start_other(prefix: &str) -> Self {
+        Self::start_args(prefix, &["--priority", "0"], &[])
+    }
+
+    fn start_config(prefix: &str, config: &str, env: &[(&str, &str)]) -> Self {
+        Self::start_args(prefix, &["--config", config, "--priority", "0"], env)
+    }
+
+    fn start_args(prefix: &str, args: &[&str], env: &[(&str, &str)]) -> Self {
         let child = Process::new(hik_tests::hikd())
-            .args(["run", "--config", "builtin:reem-like", "--prefix", prefix, "--log", "warn"])
+            .args(["run", "--prefix", prefix, "--log", "warn"])
+            .args(args)
             .envs(env.iter().copied())
             .stdout(Stdio::null())
             .stderr(Stdio::piped())
@@ -129,6 +141,7 @@ impl Drop for Daemon {
 #[derive(Debug, Clone, Copy)]
 struct Seen {
     cycle: u64,
+    stamp_ns: u64,
     state_sequence: u64,
     flags: u32,
     age: u32,
@@ -173,6 +186,7 @@ impl Sim {
                         v.iter().zip(&vmax).map(|(v, m)| v.abs() / m).fold(0.0, f64::max);
                     s2.lock().unwrap().push(Seen {
                         cycle: c.cycle,
+                        stamp_ns: c.stamp_ns,
                         state_sequence: c.state_sequence,
                         flags: c.flags,
                         age: c.state_age_cycles,
@@ -289,7 +303,21 @@ fn the_daemon_moves_the_robot_refuses_bad_input_and_holds_on_stale_state() {
     let mut daemon = Daemon::start(&prefix);
     let (conn, tasks, status) = daemon.connect();
     let sim = Sim::start(&prefix, velocity_limits());
-    wait_status(&status, Duration::from_secs(20), "commanding", |s| s.runtime & RT_COMMANDING != 0);
+    let st = wait_status(&status, Duration::from_secs(20), "commanding", |s| {
+        s.runtime & RT_COMMANDING != 0
+    });
+    // As root, SCHED_FIFO and mlockall are granted (otherwise the daemon warns and runs).
+    let root = std::fs::read_to_string("/proc/self/status").is_ok_and(|t| {
+        t.lines().any(|l| l.starts_with("Uid:") && l.split_whitespace().nth(1) == Some("0"))
+    });
+    if root {
+        assert_eq!(
+            st.runtime & (RT_FIFO | RT_MEMORY_LOCKED),
+            RT_FIFO | RT_MEMORY_LOCKED,
+            "{:#x}",
+            st.runtime
+        );
+    }
 
     // A hand pose task converges; its level is reported satisfied.
     let link = "arm_left_7_link";
@@ -555,7 +583,7 @@ fn the_daemon_moves_the_robot_refuses_bad_input_and_holds_on_stale_state() {
 #[test]
 fn one_daemon_per_robot_and_a_killed_one_is_cleaned_up() {
     let prefix = prefix("instance");
-    let mut first = Daemon::start(&prefix);
+    let mut first = Daemon::start_other(&prefix);
     let _ = first.connect();
     // A second instance for the same robot refuses with a clear message.
     let out = Process::new(hik_tests::hikd())
@@ -568,7 +596,7 @@ fn one_daemon_per_robot_and_a_killed_one_is_cleaned_up() {
     // Killed without cleanup: the next start removes the leftovers and runs.
     first.signal("-KILL");
     let _ = first.child.wait();
-    let mut second = Daemon::start(&prefix);
+    let mut second = Daemon::start_other(&prefix);
     let (_c, tasks, _s) = second.connect();
     assert_eq!(tasks.list().unwrap().count, 0);
     drop(tasks);
@@ -584,8 +612,9 @@ fn systemd_hears_ready_then_watchdog_pings_then_stopping() {
     let sock = UnixDatagram::bind(&path).expect("bind the notify socket");
     sock.set_read_timeout(Some(Duration::from_secs(30))).unwrap();
     let prefix = prefix("notify");
-    let daemon = Daemon::start_with(
+    let daemon = Daemon::start_config(
         &prefix,
+        "builtin:reem-like",
         &[("NOTIFY_SOCKET", path.to_str().unwrap()), ("WATCHDOG_USEC", "200000")],
     );
     let mut buf = [0u8; 512];
@@ -616,4 +645,86 @@ fn systemd_hears_ready_then_watchdog_pings_then_stopping() {
     assert!(stopping, "STOPPING=1 on SIGTERM");
     let (st, err) = daemon.terminate_signalled();
     assert!(st.success(), "hikd exit {st}: {err}");
+}
+
+#[test]
+fn configured_tasks_run_at_their_reserved_levels() {
+    let dir = hik_tests::TempDir::new("e2e-cfg");
+    // The file's stem names the robot in the service names.
+    let path = dir.path().join("reem-like.toml");
+    std::fs::write(
+        &path,
+        "[robot]\nurdf = \"builtin:reem-like\"\n\
+         [[control.task]]\nkind = \"gaze\"\nlevel = 1\ngain = 5.0\nframe = \"head_2_link\"\n\
+         axis = [1.0, 0.0, 0.0]\nposition = [1.0, 0.3, 1.6]\n",
+    )
+    .unwrap();
+    let prefix = prefix("cfgtask");
+    let mut daemon = Daemon::start_config(&prefix, path.to_str().unwrap(), &[]);
+    let (_conn, tasks, status) = daemon.connect();
+    let list = tasks.list().unwrap();
+    assert_eq!(list.count, 1);
+    let cfg = list.list[0];
+    assert_eq!((cfg.id, cfg.level, cfg.owner, cfg.rows), (0, 1, 0, 2));
+    assert_eq!(cfg.kind, TaskKindCode::Gaze as u32);
+    // Nobody may pop or change it, or push at its level; other levels are free.
+    let refused = |r: Result<(), ClientError>| match r {
+        Err(ClientError::Refused { code }) => code,
+        other => panic!("{other:?}"),
+    };
+    assert_eq!(refused(tasks.pop(0)), ResultCode::ReservedLevel);
+    assert_eq!(
+        refused(tasks.update(0, UPDATE_GAIN, &TaskSpec::zeroed())),
+        ResultCode::ReservedLevel
+    );
+    let mut spec = TaskSpec::zeroed();
+    spec.kind = TaskKindCode::Position as u32;
+    spec.gain = 1.0;
+    spec.level = 1;
+    spec.frame = encode_name("arm_left_7_link").unwrap();
+    spec.position = [0.3, 0.3, 0.2];
+    assert_eq!(refused(tasks.push(&spec).map(|_| ())), ResultCode::ReservedLevel);
+    spec.level = 0;
+    let id = tasks.push(&spec).expect("level 0 is free");
+    assert_ne!(id, 0);
+    // It runs: the head turns to the point and the gaze level is met.
+    let sim = Sim::start(&prefix, velocity_limits());
+    wait_status(&status, Duration::from_secs(60), "gaze converged", |s| {
+        s.tasks[..s.task_count as usize]
+            .iter()
+            .any(|t| t.id == 0 && t.error_norm < 1e-3 && t.level_satisfied == 1)
+    });
+    drop(sim);
+    drop(tasks);
+    drop(status);
+    let (st, err) = daemon.terminate();
+    assert!(st.success(), "hikd exit {st}: {err}");
+}
+
+#[test]
+fn the_2014_rate_of_100_hz_works_and_sigint_stops_it() {
+    let prefix = prefix("100hz");
+    let mut daemon = Daemon::start_args(&prefix, &["--rate", "100", "--priority", "0"], &[]);
+    let (_conn, tasks, status) = daemon.connect();
+    let sim = Sim::start(&prefix, velocity_limits());
+    let st = wait_status(&status, Duration::from_secs(20), "commanding", |s| {
+        s.runtime & RT_COMMANDING != 0
+    });
+    assert_eq!(st.rate_hz, 100.0);
+    let mark = sim.mark();
+    std::thread::sleep(Duration::from_millis(1500));
+    let seen = sim.seen_since(mark);
+    assert!(seen.len() >= 50, "{} commands in 1.5 s at 100 Hz", seen.len());
+    // Absolute deadlines: over the run, the daemon's own stamps advance 10 ms per cycle
+    // (jitter does not accumulate), whatever the wake-up latency of single cycles.
+    let (a, b) = (seen[0], seen[seen.len() - 1]);
+    let period = (b.stamp_ns - a.stamp_ns) as f64 / (b.cycle - a.cycle) as f64;
+    assert!((period - 1e7).abs() < 5e5, "mean period {period} ns");
+    assert!(seen.iter().all(|c| c.finite && c.flags & CMD_NOT_OK == 0 || c.age > 2), "{seen:?}");
+    drop(sim);
+    drop(tasks);
+    drop(status);
+    daemon.signal("-INT");
+    let (st, err) = daemon.terminate_signalled();
+    assert!(st.success(), "hikd exit on SIGINT {st}: {err}");
 }

@@ -1,4 +1,4 @@
-//! Writing task rows allocates nothing after set-up (debug and release).
+//! Writing task rows allocates nothing after set-up (debug and release), for every kind.
 
 use hik_config::ConfigSource;
 use hik_daemon::tasks::{Bounds, Target, Task, TaskKind, TaskStatus};
@@ -41,6 +41,44 @@ fn task_rows_allocate_nothing() {
             target: Target::Position(Vector3::new(0.0, 0.0, 1.5)),
             gain: 5.0,
             bounds: Bounds::Range { lo: vec![-0.1], hi: vec![0.1] },
+            weights: vec![],
+            feed_forward: vec![],
+        },
+        Task {
+            kind: TaskKind::RelativePose {
+                link: hand,
+                point: Vector3::new(0.0, 0.0, -0.1),
+                base: kin.link_id("arm_right_7_link").expect("link"),
+            },
+            target: Target::Pose(IsometryMatrix3::translation(0.0, 0.3, 0.0)),
+            gain: 10.0,
+            bounds: Bounds::Equality,
+            weights: vec![],
+            feed_forward: vec![],
+        },
+        Task {
+            kind: TaskKind::Gaze { link: head, point: Vector3::zeros(), axis: Vector3::x() },
+            target: Target::Position(Vector3::new(1.0, 0.2, 1.2)),
+            gain: 5.0,
+            bounds: Bounds::Equality,
+            weights: vec![],
+            feed_forward: vec![],
+        },
+        Task {
+            kind: TaskKind::CenterOfMass { mask: [true, true, false] },
+            target: Target::Position(Vector3::new(0.0, 0.0, 0.0)),
+            gain: 2.0,
+            bounds: Bounds::Range { lo: vec![-0.05; 2], hi: vec![0.05; 2] },
+            weights: vec![],
+            feed_forward: vec![],
+        },
+        Task {
+            kind: TaskKind::SupportPolygon {
+                vertices: vec![[-0.2, -0.2], [0.2, -0.2], [0.2, 0.2], [-0.2, 0.2]],
+            },
+            target: Target::None,
+            gain: 2.0,
+            bounds: Bounds::Equality,
             weights: vec![],
             feed_forward: vec![],
         },

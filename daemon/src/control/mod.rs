@@ -76,6 +76,22 @@ pub struct StepFlags {
     pub collision_rows_dropped: bool,
 }
 
+/// Why [`Controller::from_robot`] failed.
+#[derive(Debug, thiserror::Error)]
+pub enum ControllerSetupError {
+    /// The collision model.
+    #[error(transparent)]
+    Collision(#[from] crate::collision::setup::CollisionSetupError),
+    /// A configured task.
+    #[error("control.task[{index}]: {reason}")]
+    Task {
+        /// Its index in `[[control.task]]`.
+        index: usize,
+        /// Why.
+        reason: &'static str,
+    },
+}
+
 /// Result of [`Controller::push`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum PushError {
@@ -89,6 +105,19 @@ pub enum PushError {
     BadGain,
     /// No such slot.
     BadSlot,
+}
+
+impl PushError {
+    /// A short description.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::TooManyTasks => "too many tasks",
+            Self::BadLevel => "bad level",
+            Self::BadShape => "bad rows",
+            Self::BadGain => "bad gain",
+            Self::BadSlot => "no such slot",
+        }
+    }
 }
 
 /// Result of [`Controller::replace`]: either way, a task comes back to be dropped by the
@@ -183,21 +212,32 @@ impl Controller {
     }
 
     /// The controller the configuration describes: its collision model (with the configured
-    /// matrix), `control.max-tasks` slots, the posture reference and gain.
+    /// matrix), `control.max-tasks` slots with the configured tasks (`[[control.task]]`) in
+    /// the first ones, the posture reference and gain.
     ///
     /// # Errors
-    /// A collision matrix naming links the robot lacks.
-    pub fn from_robot(
-        robot: &LoadedRobot,
-    ) -> Result<Self, crate::collision::setup::CollisionSetupError> {
+    /// A collision matrix naming links the robot lacks. (Configured tasks were checked by
+    /// [`crate::setup::load`]; one refused here is reported the same way.)
+    pub fn from_robot(robot: &LoadedRobot) -> Result<Self, ControllerSetupError> {
         let c = &robot.config.control;
-        Ok(Self::new(
+        let mut ctl = Self::new(
             robot,
             crate::collision::setup::model(robot)?,
             c.max_tasks,
             c.posture_reference.clone(),
             c.posture_gain,
-        ))
+        );
+        for (i, spec) in c.tasks.iter().enumerate() {
+            let (level, active, task) = crate::tasks::wire::task_from_spec(spec, &ctl.kin)
+                .map_err(|code| ControllerSetupError::Task { index: i, reason: code.as_str() })?;
+            match ctl.replace(i, Some(ClientTask { level, active, task })) {
+                Replaced::Done(_) => {}
+                Replaced::Refused(e, _) => {
+                    return Err(ControllerSetupError::Task { index: i, reason: e.as_str() });
+                }
+            }
+        }
+        Ok(ctl)
     }
 
     /// Add a client task at client level `level` (0: right below collision avoidance) in the

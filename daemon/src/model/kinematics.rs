@@ -168,6 +168,11 @@ pub struct Kinematics {
     axes_w: Vec<Vector3<f64>>,
     /// Current joint positions per link (for `joint_position`).
     qj: Vec<f64>,
+    /// Mass per link \[kg\] (URDF `<inertial>`; 0 without).
+    masses: Vec<f64>,
+    /// Centre of mass per link, link frame \[m\].
+    coms: Vec<Vector3<f64>>,
+    total_mass: f64,
 }
 
 /// Result of a [`Kinematics::update`].
@@ -273,6 +278,45 @@ impl Kinematics {
             poses: vec![IsometryMatrix3::identity(); n],
             axes_w: vec![Vector3::zeros(); n],
             qj: vec![0.0; n],
+            masses: desc.links.iter().map(|l| l.mass).collect(),
+            coms: desc.links.iter().map(|l| l.com).collect(),
+            total_mass: desc.links.iter().map(|l| l.mass).sum(),
+        }
+    }
+
+    /// Total mass of the modelled links \[kg\] (0 if the URDF gives no inertials).
+    pub fn total_mass(&self) -> f64 {
+        self.total_mass
+    }
+
+    /// Centre of mass of the modelled links, world frame \[m\] (the root origin if massless).
+    pub fn com(&self) -> Vector3<f64> {
+        if !(self.total_mass > 0.0) {
+            return self.poses[0].translation.vector;
+        }
+        let mut c = Vector3::zeros();
+        for (l, (&m, cl)) in self.masses.iter().zip(&self.coms).enumerate() {
+            if m > 0.0 {
+                c += m * (self.poses[l] * Point3::from(*cl)).coords;
+            }
+        }
+        c / self.total_mass
+    }
+
+    /// `row += scale · nᵀ J_com`: the rate of `n · com` along q̇ (world direction `n`), the
+    /// mass-weighted sum of every link's centre-of-mass Jacobian. Allocates nothing.
+    ///
+    /// # Panics
+    /// If `row.len() != nv`.
+    pub fn add_com_row(&self, n: &Vector3<f64>, scale: f64, row: &mut [f64]) {
+        if !(self.total_mass > 0.0) {
+            return;
+        }
+        for (l, (&m, cl)) in self.masses.iter().zip(&self.coms).enumerate() {
+            if m > 0.0 {
+                let p = (self.poses[l] * Point3::from(*cl)).coords;
+                self.add_directional_row(LinkId(l as u16), &p, n, scale * m / self.total_mass, row);
+            }
         }
     }
 

@@ -41,7 +41,7 @@ pub enum IpcError {
         what: &'static str,
     },
     /// An iceoryx2 call failed.
-    #[error("{what} \"{name}\": {detail}")]
+    #[error("{what} \"{name}\": {detail}{}", hint(detail))]
     Iceoryx {
         /// What was being done.
         what: &'static str,
@@ -75,6 +75,16 @@ impl Names {
     /// Node name of the cycle thread.
     pub fn cycle_node(&self) -> String {
         format!("hikd/{}/{}/cycle", self.prefix, self.robot)
+    }
+}
+
+/// What to check for the iceoryx2 errors that come from files of another user.
+fn hint(detail: &str) -> &'static str {
+    if detail.contains("InsufficientPermissions") || detail == "InternalError" {
+        " (iceoryx2 keeps its files in /tmp/iceoryx2 and /dev/shm/iox2_*: if another user \
+         created them, run hikd and its clients as that user or in its group)"
+    } else {
+        ""
     }
 }
 

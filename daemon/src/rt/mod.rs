@@ -172,7 +172,12 @@ fn run_inner(opts: &RunOptions, stop: &Arc<AtomicBool>) -> Result<(), String> {
             return Err(e.to_string());
         }
     };
-    let mut book = service::TaskBook::new(kin, max_tasks, Vec::new());
+    let mut book = service::TaskBook::new(
+        kin,
+        max_tasks,
+        robot.config.control.reserved_levels.clone(),
+        &robot.config.control.tasks,
+    );
     let mut change_tx = change_tx;
     info!(
         robot = %names.robot,

@@ -28,9 +28,20 @@ pub struct TaskBook {
 }
 
 impl TaskBook {
-    /// `max_tasks` slots for the robot of `kin`; `reserved` client levels refused to clients.
-    pub fn new(kin: Kinematics, max_tasks: usize, reserved: Vec<u32>) -> Self {
-        Self { kin, slots: vec![None; max_tasks.min(MAX_TASKS)], reserved }
+    /// `max_tasks` slots for the robot of `kin`, the `configured` tasks in the first ones
+    /// (owner 0: nobody's), `reserved` client levels refused to clients.
+    pub fn new(
+        kin: Kinematics,
+        max_tasks: usize,
+        reserved: Vec<u32>,
+        configured: &[TaskSpec],
+    ) -> Self {
+        let mut slots = vec![None; max_tasks.min(MAX_TASKS)];
+        for (slot, spec) in slots.iter_mut().zip(configured) {
+            let rows = task_from_spec(spec, &kin).map_or(0, |(_, _, t)| t.rows(&kin) as u32);
+            *slot = Some(Slot { owner: 0, spec: *spec, rows });
+        }
+        Self { kin, slots, reserved }
     }
 
     /// Answer `req`; a change for the cycle comes with it when the request changes a slot.
@@ -96,6 +107,9 @@ impl TaskBook {
     fn own(&self, req: &TaskRequest) -> Result<(usize, &Slot), ResultCode> {
         let i = usize::try_from(req.task).unwrap_or(usize::MAX);
         let s = self.slots.get(i).and_then(Option::as_ref).ok_or(ResultCode::UnknownTask)?;
+        if self.reserved.contains(&s.spec.level) {
+            return Err(ResultCode::ReservedLevel);
+        }
         if s.owner != req.owner {
             return Err(ResultCode::NotOwner);
         }
@@ -108,9 +122,6 @@ impl TaskBook {
         send: &mut dyn FnMut(Change) -> bool,
     ) -> Result<u32, ResultCode> {
         let (i, s) = self.own(req)?;
-        if self.reserved.contains(&s.spec.level) {
-            return Err(ResultCode::ReservedLevel);
-        }
         let mut spec = s.spec;
         let n = &req.spec;
         if req.update & UPDATE_TARGET != 0 {
@@ -149,10 +160,7 @@ impl TaskBook {
         req: &TaskRequest,
         send: &mut dyn FnMut(Change) -> bool,
     ) -> Result<u32, ResultCode> {
-        let (i, s) = self.own(req)?;
-        if self.reserved.contains(&s.spec.level) {
-            return Err(ResultCode::ReservedLevel);
-        }
+        let (i, _) = self.own(req)?;
         if !send(Change { slot: i as u16, value: None }) {
             return Err(ResultCode::Busy);
         }
@@ -191,7 +199,13 @@ mod tests {
 
     fn book() -> TaskBook {
         let robot = hik_daemon::setup::load(&ConfigSource::parse("builtin:reem-like")).unwrap();
-        TaskBook::new(robot.kinematics, 32, vec![5])
+        let mut gaze = TaskSpec::zeroed();
+        gaze.kind = TaskKindCode::Gaze as u32;
+        gaze.level = 6;
+        gaze.gain = 1.0;
+        gaze.frame = encode_name("head_2_link").unwrap();
+        gaze.position = [1.0, 0.0, 1.0];
+        TaskBook::new(robot.kinematics, 32, vec![5, 6], &[gaze])
     }
 
     fn spec() -> TaskSpec {
@@ -217,14 +231,17 @@ mod tests {
             sent.push((c.slot, c.value.map(|v| (v.level, v.active, v.task.gain))));
             true
         };
+        // Slot 0 holds the configured task: nobody may touch it.
+        let cfg = b.handle(&req(TaskOp::Pop, 7, 0, TaskSpec::zeroed()), &mut send);
+        assert_eq!(ResultCode::from_u32(cfg.code), Some(ResultCode::ReservedLevel));
         let r = b.handle(&req(TaskOp::Push, 7, 0, spec()), &mut send);
-        assert_eq!((r.code, r.task), (0, 0));
+        assert_eq!((r.code, r.task), (0, 1));
         let mut reserved = spec();
         reserved.level = 5;
         let r = b.handle(&req(TaskOp::Push, 7, 0, reserved), &mut send);
         assert_eq!(ResultCode::from_u32(r.code), Some(ResultCode::ReservedLevel));
         // Only the fields named by `update` change; the rest comes from the pushed spec.
-        let mut u = req(TaskOp::Update, 7, 0, TaskSpec::zeroed());
+        let mut u = req(TaskOp::Update, 7, 1, TaskSpec::zeroed());
         u.update = UPDATE_GAIN | UPDATE_ACTIVE;
         u.spec.gain = 4.0;
         u.spec.active = 0;
@@ -235,7 +252,7 @@ mod tests {
             ResultCode::from_u32(b.handle(&other, &mut send).code),
             Some(ResultCode::NotOwner)
         );
-        let mut lvl = req(TaskOp::Update, 7, 0, TaskSpec::zeroed());
+        let mut lvl = req(TaskOp::Update, 7, 1, TaskSpec::zeroed());
         lvl.update = UPDATE_LEVEL;
         lvl.spec.level = 5;
         assert_eq!(
@@ -243,20 +260,19 @@ mod tests {
             Some(ResultCode::ReservedLevel)
         );
         let list = b.handle(&req(TaskOp::List, 0, 0, TaskSpec::zeroed()), &mut send);
-        assert_eq!(
-            (list.count, list.list[0].owner, list.list[0].active, list.list[0].rows),
-            (1, 7, 0, 3)
-        );
-        assert_eq!(b.handle(&req(TaskOp::Pop, 7, 0, TaskSpec::zeroed()), &mut send).code, 0);
+        assert_eq!(list.count, 2);
+        assert_eq!((list.list[0].owner, list.list[0].level, list.list[0].rows), (0, 6, 2));
+        assert_eq!((list.list[1].owner, list.list[1].active, list.list[1].rows), (7, 0, 3));
+        assert_eq!(b.handle(&req(TaskOp::Pop, 7, 1, TaskSpec::zeroed()), &mut send).code, 0);
         assert_eq!(
             sent,
-            vec![(0, Some((0, true, 1.0))), (0, Some((0, false, 4.0))), (0, None)],
+            vec![(1, Some((0, true, 1.0))), (1, Some((0, false, 4.0))), (1, None)],
             "push, update, pop reach the cycle in order"
         );
         // A full ring: Busy, and nothing is recorded.
         let r = b.handle(&req(TaskOp::Push, 7, 0, spec()), &mut |_| false);
         assert_eq!(ResultCode::from_u32(r.code), Some(ResultCode::Busy));
         let list = b.handle(&req(TaskOp::List, 0, 0, TaskSpec::zeroed()), &mut |_| true);
-        assert_eq!(list.count, 0);
+        assert_eq!(list.count, 1, "only the configured task");
     }
 }

@@ -10,9 +10,10 @@
 //! Frames: targets, errors and Jacobians are in the world frame; a point task's point is given
 //! in its link's frame. Rates in SI units (m/s, rad/s). Writing rows allocates nothing.
 //!
-//! This module holds the kinds the control cycle builds on first (point position, link
-//! orientation, link pose, joint posture, joint position and velocity limits); the others of
-//! the design (relative pose, gaze, centre of mass) come with the control cycle.
+//! Kinds: point position, link orientation, link pose, the pose of a frame relative to another,
+//! gaze (an axis pointing at a point), centre of mass (position, and inside a support polygon),
+//! joint posture, joint position and velocity limits. Self- and external-collision avoidance
+//! are the rows of [`crate::collision`].
 
 use nalgebra::{IsometryMatrix3, Matrix3, Rotation3, Vector3};
 
@@ -47,6 +48,42 @@ pub enum TaskKind {
         link: LinkId,
         /// The point in the link frame \[m\].
         point: Vector3<f64>,
+    },
+    /// Pose of a point of `link` relative to `base` (6 rows: linear then angular, world axes);
+    /// the target is the point frame's pose in `base`'s frame ([`Target::Pose`]).
+    RelativePose {
+        /// The moving link.
+        link: LinkId,
+        /// The point in `link`'s frame \[m\].
+        point: Vector3<f64>,
+        /// The reference link.
+        base: LinkId,
+    },
+    /// `axis` of `link` (link frame, unit), from `point` (link frame), points at a world point
+    /// ([`Target::Position`]): 2 rows, the target's coordinates in the plane normal to the
+    /// axis divided by its depth along it, driven to 0. A target behind the plane through
+    /// `point` is treated as at 84° off the axis (the depth is clamped to 0.1 × distance), so the
+    /// axis still turns towards it.
+    Gaze {
+        /// The link.
+        link: LinkId,
+        /// Origin of the axis in the link frame \[m\].
+        point: Vector3<f64>,
+        /// The axis, link frame (unit).
+        axis: Vector3<f64>,
+    },
+    /// Centre of mass of the modelled links (URDF masses) towards [`Target::Position`]; `mask`
+    /// selects world axes.
+    CenterOfMass {
+        /// Which of x, y, z are controlled.
+        mask: [bool; 3],
+    },
+    /// Centre of mass (x, y) inside a convex polygon (world x, y \[m\], either orientation):
+    /// one inequality row per edge, `n_eᵀ ċ ≤ gain · (b_e − n_eᵀ c)` with the outward normal
+    /// n_e; bounds and target are not used.
+    SupportPolygon {
+        /// The vertices.
+        vertices: Vec<[f64; 2]>,
     },
     /// Joint positions towards targets, on the listed velocity columns.
     Posture {
@@ -125,7 +162,10 @@ impl Task {
         match &self.kind {
             TaskKind::Position { mask, .. } => mask.iter().filter(|m| **m).count(),
             TaskKind::Orientation { .. } => 3,
-            TaskKind::Pose { .. } => 6,
+            TaskKind::Pose { .. } | TaskKind::RelativePose { .. } => 6,
+            TaskKind::Gaze { .. } => 2,
+            TaskKind::CenterOfMass { mask } => mask.iter().filter(|m| **m).count(),
+            TaskKind::SupportPolygon { vertices } => vertices.len(),
             TaskKind::Posture { columns } => columns.len(),
             TaskKind::JointPositionLimits | TaskKind::JointVelocityLimits => kin.limits().len(),
         }
@@ -275,6 +315,95 @@ impl Task {
                     set_rate(i, if i < 3 { el[i] } else { ea[i - 3] }, lo, hi);
                 }
             }
+            (TaskKind::RelativePose { link, point, base }, Target::Pose(rel)) => {
+                let pa = kin.point_world(*link, point);
+                let tw = kin.link_pose(*base) * rel;
+                kin.point_jacobian_world_slice(*link, &pa, jac);
+                for i in 0..6 {
+                    for c in 0..nv {
+                        a[i * nv + c] = jac[6 * c + i];
+                    }
+                }
+                // The target moves with the base: subtract the base's motion at the target.
+                kin.point_jacobian_world_slice(*base, &tw.translation.vector, jac);
+                let el = tw.translation.vector - pa;
+                let ea =
+                    orientation_error(tw.rotation.matrix(), kin.link_pose(*link).rotation.matrix());
+                for i in 0..6 {
+                    for c in 0..nv {
+                        a[i * nv + c] -= jac[6 * c + i];
+                    }
+                    set_rate(i, if i < 3 { el[i] } else { ea[i - 3] }, lo, hi);
+                }
+            }
+            (TaskKind::Gaze { link, point, axis }, Target::Position(t)) => {
+                let o = kin.point_world(*link, point);
+                kin.point_jacobian_world_slice(*link, &o, jac);
+                let rot = kin.link_pose(*link).rotation.matrix();
+                let (u1, u2) = perpendicular_pair(axis);
+                let (ax, u) = (rot * axis, [rot * u1, rot * u2]);
+                let r = t - o;
+                let dist = r.norm();
+                if !(dist > 1e-9) {
+                    // Target at the origin: nothing to point at.
+                    set_rate(0, 0.0, lo, hi);
+                    set_rate(1, 0.0, lo, hi);
+                    return TaskStatus::Ok;
+                }
+                let z = ax.dot(&r).max(0.1 * dist);
+                let az = ax.cross(&r);
+                for (i, ui) in u.iter().enumerate() {
+                    let x = ui.dot(&r);
+                    let ur = ui.cross(&r);
+                    for c in 0..nv {
+                        let jv = Vector3::new(jac[6 * c], jac[6 * c + 1], jac[6 * c + 2]);
+                        let jw = Vector3::new(jac[6 * c + 3], jac[6 * c + 4], jac[6 * c + 5]);
+                        // d(x/z) = (ẋ z − x ż)/z² with ẋ = (u × r)·ω − u·v, ż = (a × r)·ω − a·v.
+                        let dx = ur.dot(&jw) - ui.dot(&jv);
+                        let dz = az.dot(&jw) - ax.dot(&jv);
+                        a[i * nv + c] = dx / z - x / (z * z) * dz;
+                    }
+                    set_rate(i, -x / z, lo, hi);
+                }
+            }
+            (TaskKind::CenterOfMass { mask }, Target::Position(t)) => {
+                if !(kin.total_mass() > 0.0) {
+                    return TaskStatus::BadTarget;
+                }
+                let e = t - kin.com();
+                let mut i = 0;
+                for axis in 0..3 {
+                    if mask[axis] {
+                        kin.add_com_row(
+                            &Vector3::ith(axis, 1.0),
+                            1.0,
+                            &mut a[i * nv..(i + 1) * nv],
+                        );
+                        set_rate(i, e[axis], lo, hi);
+                        i += 1;
+                    }
+                }
+            }
+            (TaskKind::SupportPolygon { vertices }, _) => {
+                if !(kin.total_mass() > 0.0) || vertices.len() < 3 {
+                    return TaskStatus::BadTarget;
+                }
+                let c = kin.com();
+                let orient = polygon_orientation(vertices);
+                let m = vertices.len();
+                for k in 0..m {
+                    let (p0, p1) = (vertices[k], vertices[(k + 1) % m]);
+                    let d = Vector3::new(p1[0] - p0[0], p1[1] - p0[1], 0.0);
+                    // Outward normal: right of the edge for a counter-clockwise polygon.
+                    let n = Vector3::new(d.y, -d.x, 0.0) * (orient / d.norm());
+                    let b = n.x * p0[0] + n.y * p0[1];
+                    let x = n.x * c.x + n.y * c.y;
+                    kin.add_com_row(&n, 1.0, &mut a[k * nv..(k + 1) * nv]);
+                    lo[k] = f64::NEG_INFINITY;
+                    hi[k] = self.gain * (b - x) + ff(k);
+                    errs[k] = (x - b).max(0.0);
+                }
+            }
             (TaskKind::Posture { columns }, Target::Joints(t)) => {
                 if t.len() != columns.len() {
                     return TaskStatus::BadTarget;
@@ -311,6 +440,48 @@ impl Task {
         }
         TaskStatus::Ok
     }
+}
+
+/// Two unit vectors completing the unit `axis` to a right-handed orthonormal frame.
+fn perpendicular_pair(axis: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
+    let helper = if axis.x.abs() < 0.9 { Vector3::x() } else { Vector3::y() };
+    let u1 = axis.cross(&helper).normalize();
+    (u1, axis.cross(&u1))
+}
+
+/// +1 for a counter-clockwise polygon, −1 for a clockwise one (by its signed area).
+pub fn polygon_orientation(v: &[[f64; 2]]) -> f64 {
+    let m = v.len();
+    let area: f64 = (0..m).map(|k| v[k][0] * v[(k + 1) % m][1] - v[(k + 1) % m][0] * v[k][1]).sum();
+    if area >= 0.0 { 1.0 } else { -1.0 }
+}
+
+/// Whether the polygon is strictly convex with non-degenerate edges (either orientation).
+pub fn polygon_is_convex(v: &[[f64; 2]]) -> bool {
+    let m = v.len();
+    if m < 3 {
+        return false;
+    }
+    let scale = v.iter().flat_map(|p| p.iter()).fold(0.0f64, |a, x| a.max(x.abs())).max(1e-3);
+    let mut sign = 0.0;
+    for k in 0..m {
+        let (p0, p1, p2) = (v[k], v[(k + 1) % m], v[(k + 2) % m]);
+        let e = [p1[0] - p0[0], p1[1] - p0[1]];
+        let f = [p2[0] - p1[0], p2[1] - p1[1]];
+        if (e[0] * e[0] + e[1] * e[1]).sqrt() < 1e-6 * scale {
+            return false;
+        }
+        let cross = e[0] * f[1] - e[1] * f[0];
+        if cross.abs() <= 1e-12 * scale * scale {
+            return false;
+        }
+        if sign == 0.0 {
+            sign = cross.signum();
+        } else if cross.signum() != sign {
+            return false;
+        }
+    }
+    true
 }
 
 /// Rows that ask nothing: zero coefficients, infinite bounds (the solver never activates them).

@@ -307,6 +307,51 @@ mod wire {
     }
 
     #[test]
+    fn relative_gaze_com_and_polygon_specs() {
+        let kin = robot().kinematics;
+        let mut s = pose();
+        s.kind = TaskKindCode::RelativePose as u32;
+        s.frame2 = encode_name("arm_right_7_link").unwrap();
+        let (_, _, t) = task_from_spec(&s, &kin).unwrap();
+        let base = kin.link_id("arm_right_7_link").unwrap();
+        assert!(matches!(t.kind, TaskKind::RelativePose { base: b, .. } if b == base));
+        s.frame2 = encode_name("nope").unwrap();
+        assert_eq!(task_from_spec(&s, &kin).err(), Some(ResultCode::UnknownFrame));
+        let mut g = pose();
+        g.kind = TaskKindCode::Gaze as u32;
+        g.frame = encode_name("head_2_link").unwrap();
+        g.axis = [2.0, 0.0, 0.0];
+        let (_, _, t) = task_from_spec(&g, &kin).unwrap();
+        assert!(matches!(t.kind, TaskKind::Gaze { axis, .. } if axis == Vector3::x()));
+        assert_eq!(t.rows(&kin), 2);
+        g.axis = [0.0; 3];
+        assert_eq!(task_from_spec(&g, &kin).err(), Some(ResultCode::BadShape));
+        g.axis = [f64::NAN, 0.0, 1.0];
+        assert_eq!(task_from_spec(&g, &kin).err(), Some(ResultCode::NonFinite));
+        let mut c = TaskSpec::zeroed();
+        c.kind = TaskKindCode::CenterOfMass as u32;
+        c.gain = 1.0;
+        c.axes = 0b011;
+        let (_, _, t) = task_from_spec(&c, &kin).unwrap();
+        assert_eq!(t.kind, TaskKind::CenterOfMass { mask: [true, true, false] });
+        let mut p = c;
+        p.kind = TaskKindCode::SupportPolygon as u32;
+        p.vertex_count = 3;
+        p.vertices[..3].copy_from_slice(&[[0.0, 0.0], [0.3, 0.0], [0.0, 0.3]]);
+        let (_, _, t) = task_from_spec(&p, &kin).unwrap();
+        assert_eq!(t.rows(&kin), 3);
+        p.vertex_count = 2;
+        assert_eq!(task_from_spec(&p, &kin).err(), Some(ResultCode::BadShape));
+        p.vertex_count = 7;
+        assert_eq!(task_from_spec(&p, &kin).err(), Some(ResultCode::BadShape));
+        p.vertex_count = 4;
+        p.vertices[..4].copy_from_slice(&[[0.0, 0.0], [1.0, 0.0], [0.1, 0.1], [0.0, 1.0]]);
+        assert_eq!(task_from_spec(&p, &kin).err(), Some(ResultCode::BadShape), "not convex");
+        p.vertices[1] = [f64::INFINITY, 0.0];
+        assert_eq!(task_from_spec(&p, &kin).err(), Some(ResultCode::NonFinite));
+    }
+
+    #[test]
     fn every_refusal_has_its_code() {
         let kin = robot().kinematics;
         let code = |f: &dyn Fn(&mut TaskSpec)| {
@@ -365,4 +410,141 @@ mod wire {
             Some(R::BadBounds)
         );
     }
+}
+
+/// Relative pose, gaze, centre of mass and support polygon: each row is the derivative of its
+/// task coordinate (central differences along random q̇), and the bound drives the error.
+#[test]
+fn relative_gaze_and_com_rows_are_the_task_jacobians() {
+    let r0 = robot();
+    let mut kin = r0.kinematics.clone();
+    let nv = kin.nv();
+    assert!(kin.total_mass() > 1.0, "the embedded robot has URDF masses");
+    let left = kin.link_id("arm_left_7_link").expect("link");
+    let right = kin.link_id("arm_right_7_link").expect("link");
+    let head = kin.link_id("head_2_link").expect("link");
+    let point = Vector3::new(0.02, -0.01, -0.1);
+    let eye = Vector3::new(0.1, 0.0, 0.1);
+    let axis = Vector3::new(1.0, 0.0, 0.0);
+    let mut r = SplitMix64::new(17);
+    let row_dot = |b: &Buffers, i: usize, qd: &[f64]| -> f64 {
+        b.a[i * nv..(i + 1) * nv].iter().zip(qd).map(|(x, y)| x * y).sum()
+    };
+    for case in 0..20 {
+        let q = random_q(&kin, &mut r);
+        let qd: Vec<f64> = (0..nv).map(|_| r.uniform(-1.0, 1.0)).collect();
+        let h = 1e-6;
+        let shifted =
+            |s: f64| -> Vec<f64> { q.iter().zip(&qd).map(|(a, b)| a + s * h * b).collect() };
+        kin.update(&q);
+        // Relative pose at its own target (zero error): the rows are the relative twist.
+        let rel = kin.link_pose(right).inverse()
+            * IsometryMatrix3::from_parts(
+                nalgebra::Translation3::from(kin.point_world(left, &point)),
+                kin.link_pose(left).rotation,
+            );
+        let relative =
+            task(TaskKind::RelativePose { link: left, point, base: right }, Target::Pose(rel));
+        let err_of = |kin: &mut Kinematics, qq: &[f64]| -> [f64; 6] {
+            kin.update(qq);
+            let tw = kin.link_pose(right) * rel;
+            let el = tw.translation.vector - kin.point_world(left, &point);
+            let ea = orientation_error(tw.rotation.matrix(), kin.link_pose(left).rotation.matrix());
+            [el.x, el.y, el.z, ea.x, ea.y, ea.z]
+        };
+        let (e1, e0) = (err_of(&mut kin, &shifted(1.0)), err_of(&mut kin, &shifted(-1.0)));
+        kin.update(&q);
+        let mut b = buffers(nv, 6);
+        assert_eq!(
+            relative.write(&kin, &q, 1e-3, &mut b.jac, &mut b.a, &mut b.lo, &mut b.hi),
+            TaskStatus::Ok
+        );
+        for i in 0..6 {
+            let fd = -(e1[i] - e0[i]) / (2.0 * h);
+            assert!((row_dot(&b, i, &qd) - fd).abs() < 1e-6, "case {case} relative row {i}");
+            assert!(b.lo[i].abs() < 1e-9, "at the target the bound is 0");
+        }
+        // Gaze: the image-plane coordinates of a target in front of the head.
+        let o = kin.point_world(head, &eye);
+        let rot = *kin.link_pose(head).rotation.matrix();
+        let target = o + rot * Vector3::new(1.0, r.uniform(-0.3, 0.3), r.uniform(-0.3, 0.3));
+        let gaze = task(TaskKind::Gaze { link: head, point: eye, axis }, Target::Position(target));
+        let (u1, u2) = perpendicular_pair(&axis);
+        let feat = |kin: &mut Kinematics, qq: &[f64]| -> [f64; 2] {
+            kin.update(qq);
+            let o = kin.point_world(head, &eye);
+            let rm = kin.link_pose(head).rotation.matrix();
+            let rr = target - o;
+            let z = (rm * axis).dot(&rr);
+            [(rm * u1).dot(&rr) / z, (rm * u2).dot(&rr) / z]
+        };
+        let (s1, s0) = (feat(&mut kin, &shifted(1.0)), feat(&mut kin, &shifted(-1.0)));
+        let s = feat(&mut kin, &q);
+        let mut b = buffers(nv, 2);
+        assert_eq!(
+            gaze.write(&kin, &q, 1e-3, &mut b.jac, &mut b.a, &mut b.lo, &mut b.hi),
+            TaskStatus::Ok
+        );
+        for i in 0..2 {
+            let fd = (s1[i] - s0[i]) / (2.0 * h);
+            assert!((row_dot(&b, i, &qd) - fd).abs() < 1e-6, "case {case} gaze row {i}");
+            assert!((b.lo[i] + gaze.gain * s[i]).abs() < 1e-12, "drives the feature to 0");
+        }
+        // Centre of mass (x, z) and a support polygon around it.
+        let (c1, c0) = {
+            kin.update(&shifted(1.0));
+            let c1 = kin.com();
+            kin.update(&shifted(-1.0));
+            (c1, kin.com())
+        };
+        kin.update(&q);
+        let dc = (c1 - c0) / (2.0 * h);
+        let c = kin.com();
+        let com = task(
+            TaskKind::CenterOfMass { mask: [true, false, true] },
+            Target::Position(c + Vector3::new(0.01, 0.0, -0.02)),
+        );
+        let mut b = buffers(nv, 2);
+        assert_eq!(
+            com.write(&kin, &q, 1e-3, &mut b.jac, &mut b.a, &mut b.lo, &mut b.hi),
+            TaskStatus::Ok
+        );
+        assert!(
+            (row_dot(&b, 0, &qd) - dc.x).abs() < 1e-7 && (row_dot(&b, 1, &qd) - dc.z).abs() < 1e-7
+        );
+        assert!(
+            (b.lo[0] - com.gain * 0.01).abs() < 1e-12 && (b.lo[1] + com.gain * 0.02).abs() < 1e-12
+        );
+        // A clockwise square of half side 0.1 around the CoM, shifted so that the CoM is 0.02
+        // outside its +x edge.
+        let (cx, cy) = (c.x - 0.12, c.y);
+        let square = vec![
+            [cx - 0.1, cy - 0.1],
+            [cx - 0.1, cy + 0.1],
+            [cx + 0.1, cy + 0.1],
+            [cx + 0.1, cy - 0.1],
+        ];
+        assert!(polygon_is_convex(&square) && polygon_orientation(&square) < 0.0);
+        let poly = task(TaskKind::SupportPolygon { vertices: square }, Target::None);
+        let mut b = buffers(nv, 4);
+        let mut err = [0.0; 4];
+        assert_eq!(
+            poly.write_with_error(
+                &kin, &q, 1e-3, &mut b.jac, &mut b.a, &mut b.lo, &mut b.hi, &mut err
+            ),
+            TaskStatus::Ok
+        );
+        // Edges in order: −x, +y, +x, −y (outward normals).
+        let normals = [(-1.0, 0.0), (0.0, 1.0), (1.0, 0.0), (0.0, -1.0)];
+        for (k, (nx, ny)) in normals.iter().enumerate() {
+            let fd = nx * dc.x + ny * dc.y;
+            assert!((row_dot(&b, k, &qd) - fd).abs() < 1e-7, "case {case} polygon edge {k}");
+            assert_eq!(b.lo[k], f64::NEG_INFINITY);
+        }
+        assert!((b.hi[2] + poly.gain * 0.02).abs() < 1e-9, "outside the +x edge: move back in");
+        assert!((err[2] - 0.02).abs() < 1e-9 && err[0] == 0.0);
+    }
+    // Not convex, or degenerate: refused by the check.
+    assert!(!polygon_is_convex(&[[0.0, 0.0], [1.0, 0.0], [0.1, 0.1], [0.0, 1.0]]));
+    assert!(!polygon_is_convex(&[[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]]));
 }

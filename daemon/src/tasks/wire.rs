@@ -80,6 +80,65 @@ pub fn task_from_spec(spec: &TaskSpec, kin: &Kinematics) -> Result<(u8, bool, Ta
             );
             (TaskKind::Pose { link, point: Vector3::from(spec.point) }, Target::Pose(pose))
         }
+        TaskKindCode::RelativePose => {
+            let link = link()?;
+            let base = decode_name(&spec.frame2)
+                .and_then(|n| kin.link_id(n))
+                .ok_or(ResultCode::UnknownFrame)?;
+            let pose = IsometryMatrix3::from_parts(
+                Translation3::from(Vector3::from(spec.position)),
+                rotation()?,
+            );
+            (
+                TaskKind::RelativePose { link, point: Vector3::from(spec.point), base },
+                Target::Pose(pose),
+            )
+        }
+        TaskKindCode::Gaze => {
+            let link = link()?;
+            let axis = Vector3::from(spec.axis);
+            if !axis.iter().all(|x| x.is_finite()) {
+                return Err(ResultCode::NonFinite);
+            }
+            let n = axis.norm();
+            if !(n > 1e-9) {
+                return Err(ResultCode::BadShape);
+            }
+            (
+                TaskKind::Gaze { link, point: Vector3::from(spec.point), axis: axis / n },
+                Target::Position(Vector3::from(spec.position)),
+            )
+        }
+        TaskKindCode::CenterOfMass => {
+            if !(kin.total_mass() > 0.0) {
+                return Err(ResultCode::NoMass);
+            }
+            let axes = if spec.axes == 0 { 0b111 } else { spec.axes };
+            if axes & !0b111 != 0 {
+                return Err(ResultCode::BadShape);
+            }
+            (
+                TaskKind::CenterOfMass { mask: [axes & 1 != 0, axes & 2 != 0, axes & 4 != 0] },
+                Target::Position(Vector3::from(spec.position)),
+            )
+        }
+        TaskKindCode::SupportPolygon => {
+            if !(kin.total_mass() > 0.0) {
+                return Err(ResultCode::NoMass);
+            }
+            let n = usize::try_from(spec.vertex_count).unwrap_or(usize::MAX);
+            if !(3..=MAX_TASK_ROWS).contains(&n) {
+                return Err(ResultCode::BadShape);
+            }
+            let v = &spec.vertices[..n];
+            if !v.iter().flatten().all(|x| x.is_finite() && x.abs() <= MAX_COORD) {
+                return Err(ResultCode::NonFinite);
+            }
+            if !super::polygon_is_convex(v) {
+                return Err(ResultCode::BadShape);
+            }
+            (TaskKind::SupportPolygon { vertices: v.to_vec() }, Target::None)
+        }
         TaskKindCode::Posture => {
             let n = usize::try_from(spec.joint_count).unwrap_or(usize::MAX);
             let joints = kin.limits().len();
