@@ -24,6 +24,9 @@ use std::time::{Duration, Instant};
 pub use hik_config::builtin;
 pub use hik_shm_types as shm;
 
+mod task;
+pub use task::{Task, TaskBuildError};
+
 use hik_shm_types::{
     Channel, Command, JointState, ObstacleSet, ResultCode, Status, TaskOp, TaskRequest,
     TaskResponse, TaskSpec, service_name,
@@ -403,6 +406,32 @@ impl TaskClient {
         let mut req = TaskRequest::new(TaskOp::Pop, self.owner);
         req.task = id;
         self.checked(&req).map(|_| ())
+    }
+
+    /// Stream a new target to task `id` (position and orientation; the other fields are kept).
+    ///
+    /// # Errors
+    /// As [`TaskClient::push`].
+    pub fn set_target(
+        &self,
+        id: u32,
+        position: [f64; 3],
+        orientation: [f64; 4],
+    ) -> Result<(), ClientError> {
+        let mut spec = TaskSpec::zeroed();
+        spec.position = position;
+        spec.orientation = orientation;
+        self.update(id, hik_shm_types::UPDATE_TARGET, &spec)
+    }
+
+    /// Activate or deactivate task `id`.
+    ///
+    /// # Errors
+    /// As [`TaskClient::push`].
+    pub fn set_active(&self, id: u32, active: bool) -> Result<(), ClientError> {
+        let mut spec = TaskSpec::zeroed();
+        spec.active = u32::from(active);
+        self.update(id, hik_shm_types::UPDATE_ACTIVE, &spec)
     }
 
     /// Every task (any owner).

@@ -228,6 +228,7 @@ impl CollisionMatrixFile {
 /// [control]
 /// max-tasks = 32            # task slots (32 to 64; configured tasks take the first ones)
 /// posture-gain = 1.0        # [1/s]: the lowest level, q̇ = gain (q_ref − q)
+/// task-damping = 0.03       # η of client levels of equality tasks (0: exact least squares)
 ///
 /// [control.posture]         # reference joint positions [rad | m]; default 0 clamped into
 /// arm_left_4_joint = -0.5   # the limits
@@ -242,6 +243,8 @@ pub struct ControlSection {
     pub posture_gain: f64,
     /// Posture reference by controlled joint name \[rad | m\].
     pub posture: std::collections::BTreeMap<String, f64>,
+    /// Damping η of client levels of equality tasks (0: exact). Default 0.03.
+    pub task_damping: f64,
     /// Client levels kept free of client tasks (levels of configured tasks are reserved too).
     pub reserved_levels: Vec<u32>,
     /// Tasks defined here (`[[control.task]]`, see [`crate::tasks`]).
@@ -254,6 +257,7 @@ impl Default for ControlSection {
             max_tasks: 32,
             posture_gain: 1.0,
             posture: Default::default(),
+            task_damping: 0.03,
             reserved_levels: Vec::new(),
             task: Vec::new(),
         }
@@ -269,6 +273,8 @@ pub struct ResolvedControl {
     pub posture_gain: f64,
     /// Posture reference, one per controlled joint, in q order, inside the limits.
     pub posture_reference: Vec<f64>,
+    /// Damping η of client levels of equality tasks (0 ≤ η ≤ 1; 0: exact).
+    pub task_damping: f64,
     /// Client levels clients may not use: `reserved-levels` and the levels of configured
     /// tasks, sorted.
     pub reserved_levels: Vec<u32>,

@@ -598,6 +598,12 @@ fn resolve_control(
             }
         }
     }
+    if !(c.task_damping.is_finite() && (0.0..=1.0).contains(&c.task_damping)) {
+        s.push(
+            "control.task-damping",
+            K::OutOfRange { value: c.task_damping, expected: "a damping factor in [0, 1]".into() },
+        );
+    }
     let mut reserved = Vec::new();
     for (i, &l) in c.reserved_levels.iter().enumerate() {
         if l as usize >= hik_shm_types::MAX_CLIENT_LEVELS {
@@ -642,6 +648,7 @@ fn resolve_control(
         max_tasks: c.max_tasks,
         posture_gain: c.posture_gain,
         posture_reference: reference,
+        task_damping: c.task_damping,
         reserved_levels: reserved,
         tasks,
     }

@@ -137,8 +137,11 @@ pub struct TaskEntry {
 }
 
 /// Why an entry cannot become a task spec (reported at `control.task[i].<key>`).
-pub(crate) struct EntryError {
+#[derive(Debug, Clone, PartialEq)]
+pub struct EntryError {
+    /// The entry's key at fault.
     pub key: &'static str,
+    /// Why.
     pub kind: crate::ConfigErrorKind,
 }
 
@@ -159,7 +162,10 @@ fn rows_of(key: &'static str, v: &[f64]) -> Result<[f64; MAX_TASK_ROWS], EntryEr
 
 /// The wire spec of an entry, with its names resolved by `link` (a link name → ok) and `joint`
 /// (a controlled joint name → its index).
-pub(crate) fn entry_spec(
+///
+/// # Errors
+/// [`EntryError`]: the key and the reason.
+pub fn entry_spec(
     e: &TaskEntry,
     link: &dyn Fn(&str) -> bool,
     joint: &dyn Fn(&str) -> Option<usize>,

@@ -121,6 +121,15 @@ enum Command {
         #[arg(long)]
         merge_into: Vec<String>,
     },
+    /// Run a scenario (config/scenarios/*.toml) in simulated time with the daemon's controller
+    /// and a kinematic robot: prints the smallest distance margins, writes CSV and SVG plots.
+    Simulate {
+        /// The scenario file.
+        scenario: PathBuf,
+        /// Directory for the report (created).
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// List the embedded robots.
     Robots,
 }
@@ -223,6 +232,25 @@ fn main() -> ExitCode {
                 }
                 Err(e) => {
                     eprintln!("hikd fit-capsules: {e}");
+                    ExitCode::FAILURE
+                }
+            }
+        }
+        Command::Simulate { scenario, out } => {
+            use hik_daemon::offline::simulate;
+            let result = simulate::load(&scenario).and_then(|(sc, robot)| {
+                let o = simulate::run(&sc, &robot, &scenario.display().to_string())?;
+                let files = simulate::write_report(&o, &out)?;
+                Ok((o, files))
+            });
+            match result {
+                Ok((o, files)) => {
+                    print!("{}", simulate::summary(&o));
+                    println!("  wrote {} files to {}", files.len(), out.display());
+                    ExitCode::SUCCESS
+                }
+                Err(e) => {
+                    eprintln!("hikd simulate: {e}");
                     ExitCode::FAILURE
                 }
             }

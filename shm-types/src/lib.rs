@@ -756,11 +756,11 @@ pub struct Status {
     pub rejected_requests: u64,
     /// Cycles where the solver did not certify optimality.
     pub solver_fallbacks: u64,
-    /// Heap allocations made by the cycle thread since it went real-time, in cycles without
-    /// a peer connecting or leaving (0 by design).
+    /// Heap allocations made by the cycle thread since it went real-time outside iceoryx2's
+    /// send and receive calls (0 by design).
     pub cycle_allocations: u64,
-    /// Heap allocations iceoryx2 made on the cycle thread to connect or disconnect a peer
-    /// port (in the cycle a client's port appears or goes, and the next one).
+    /// Heap allocations inside iceoryx2's send and receive calls on the cycle thread: iceoryx2
+    /// connecting or disconnecting a client's port (constant while no client comes or goes).
     pub connection_allocations: u64,
     /// Wake-up latency (actual − scheduled start).
     pub wake: TimeStats,

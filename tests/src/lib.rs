@@ -38,32 +38,31 @@ pub fn shared_or_skip(test: &str) -> Option<PathBuf> {
 /// Path of the `hikd` binary of the profile these tests were built with, built if needed.
 pub fn hikd() -> &'static Path {
     static BIN: OnceLock<PathBuf> = OnceLock::new();
-    BIN.get_or_init(|| {
-        let exe = std::env::current_exe().expect("test executable path");
-        // target/<profile>/deps/<test>-<hash>
-        let profile_dir = exe.parent().and_then(Path::parent).expect("target/<profile>");
-        let profile = profile_dir.file_name().and_then(|s| s.to_str()).unwrap_or("debug");
-        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-        let profile_arg = if profile == "debug" { "dev" } else { profile };
-        let status = Command::new(cargo)
-            .args([
-                "build",
-                "--quiet",
-                "-p",
-                "hik-daemon",
-                "--bin",
-                "hikd",
-                "--profile",
-                profile_arg,
-            ])
-            .current_dir(repo_root())
-            .status()
-            .expect("run cargo build for hikd");
-        assert!(status.success(), "building hikd failed");
-        let bin = profile_dir.join("hikd");
-        assert!(bin.exists(), "{} missing after build", bin.display());
-        bin
-    })
+    BIN.get_or_init(|| build_bin("hik-daemon", "hikd"))
+}
+
+/// Path of the `hikctl` binary of the profile these tests were built with, built if needed.
+pub fn hikctl() -> &'static Path {
+    static BIN: OnceLock<PathBuf> = OnceLock::new();
+    BIN.get_or_init(|| build_bin("hik-client", "hikctl"))
+}
+
+fn build_bin(package: &str, bin: &str) -> PathBuf {
+    let exe = std::env::current_exe().expect("test executable path");
+    // target/<profile>/deps/<test>-<hash>
+    let profile_dir = exe.parent().and_then(Path::parent).expect("target/<profile>");
+    let profile = profile_dir.file_name().and_then(|s| s.to_str()).unwrap_or("debug");
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let profile_arg = if profile == "debug" { "dev" } else { profile };
+    let status = Command::new(cargo)
+        .args(["build", "--quiet", "-p", package, "--bin", bin, "--profile", profile_arg])
+        .current_dir(repo_root())
+        .status()
+        .expect("run cargo build");
+    assert!(status.success(), "building {bin} failed");
+    let path = profile_dir.join(bin);
+    assert!(path.exists(), "{} missing after build", path.display());
+    path
 }
 
 /// Run `hikd` with `args`.

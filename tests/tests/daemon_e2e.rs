@@ -551,8 +551,17 @@ fn the_daemon_moves_the_robot_refuses_bad_input_and_holds_on_stale_state() {
         assert!(c.finite && c.speed_ratio <= 1.0 + 1e-12, "{c:?}");
     }
 
-    // The whole cycle, inputs to publishing, allocated nothing after warm-up.
+    // The whole cycle, inputs to publishing, allocated nothing after warm-up: nothing outside
+    // iceoryx2's calls ever, and nothing inside them while no client comes or goes.
+    let before = status.wait(Duration::from_secs(2)).unwrap();
+    std::thread::sleep(Duration::from_secs(1));
     let end = status.wait(Duration::from_secs(2)).unwrap();
+    assert!(end.cycle >= before.cycle + 500, "{} → {}", before.cycle, end.cycle);
+    assert_eq!(
+        end.connection_allocations, before.connection_allocations,
+        "iceoryx2 allocated in steady state (cycles {} to {})",
+        before.cycle, end.cycle
+    );
     assert_eq!(end.cycle_allocations, 0, "allocations on the cycle thread: {}", daemon.stderr());
     eprintln!(
         "cycle allocations {} (connection set-up by iceoryx2: {}), wake p50/p99 {}/{} µs, compute p50/p99 {}/{} µs, overruns {}",

@@ -209,6 +209,11 @@ impl CollisionModel {
         }
     }
 
+    /// The damper parameters of robot–obstacle pairs.
+    pub fn obstacle_params(&self) -> DamperParams {
+        self.obstacle_params
+    }
+
     /// Capacity for obstacles.
     pub fn max_obstacles(&self) -> usize {
         self.max_obstacles

@@ -28,6 +28,9 @@ pub const MAX_CLIENT_LEVELS: usize = hik_shm_types::MAX_CLIENT_LEVELS;
 /// Rows a client task can have.
 pub const MAX_TASK_ROWS: usize = hik_shm_types::MAX_TASK_ROWS;
 
+/// Damping of the client levels of equality tasks unless configured (`control.task-damping`).
+pub const DEFAULT_TASK_DAMPING: f64 = 0.03;
+
 /// A client task in its slot: level, activity and the task.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ClientTask {
@@ -145,10 +148,13 @@ pub struct Controller {
     limits_task: Task,
     posture_gain: f64,
     posture_ref: Vec<f64>,
+    task_damping: f64,
     tasks: Vec<Option<ClientTask>>,
     reports: Vec<TaskReport>,
     /// Solver level of each client level in the last step (`usize::MAX`: empty).
     solver_level: [usize; MAX_CLIENT_LEVELS],
+    /// Client levels solved with damping (they could not be met in the last steps).
+    level_damped: [bool; MAX_CLIENT_LEVELS],
     times: StepTimes,
     shape: Vec<usize>,
     // Scratch.
@@ -193,9 +199,11 @@ impl Controller {
             },
             posture_gain,
             posture_ref,
+            task_damping: DEFAULT_TASK_DAMPING,
             tasks: (0..max_tasks).map(|_| None).collect(),
             reports: vec![TaskReport::default(); max_tasks],
             solver_level: [usize::MAX; MAX_CLIENT_LEVELS],
+            level_damped: [false; MAX_CLIENT_LEVELS],
             times: StepTimes::default(),
             err: vec![0.0; nv.max(MAX_TASK_ROWS)],
             shape: Vec::with_capacity(levels),
@@ -227,6 +235,7 @@ impl Controller {
             c.posture_reference.clone(),
             c.posture_gain,
         );
+        ctl.set_task_damping(c.task_damping);
         for (i, spec) in c.tasks.iter().enumerate() {
             let (level, active, task) = crate::tasks::wire::task_from_spec(spec, &ctl.kin)
                 .map_err(|code| ControllerSetupError::Task { index: i, reason: code.as_str() })?;
@@ -320,6 +329,12 @@ impl Controller {
         self.times
     }
 
+    /// Damping η of the client levels of equality tasks (0: exact least squares). Such a
+    /// level solves `min ‖J q̇ − v‖² + η²‖q̇‖²` within the freedom the levels above leave.
+    pub fn set_task_damping(&mut self, eta: f64) {
+        self.task_damping = if eta.is_finite() && eta > 0.0 { eta } else { 0.0 };
+    }
+
     /// The posture reference (q order).
     pub fn posture_reference(&self) -> &[f64] {
         &self.posture_ref
@@ -403,6 +418,26 @@ impl Controller {
         if self.hqp.set_shape(nv, &self.shape).is_err() {
             flags.hold = true;
             return flags;
+        }
+        // Client levels of equality tasks that cannot be met (a hand pressed against an
+        // obstacle, a target out of reach): damped least squares, so that they ask for bounded,
+        // smooth velocities instead of bang-bang ones at the velocity limits. A level that can
+        // be met is solved exactly (its error then does not depend on anything below it).
+        // Levels above are never affected, so priorities stay strict.
+        self.hqp.clear_damping();
+        for (level, &k) in self.solver_level.iter().enumerate() {
+            if k == usize::MAX || !self.level_damped[level] {
+                continue;
+            }
+            let equality_only = self.tasks.iter().flatten().all(|t| {
+                !t.active
+                    || usize::from(t.level) != level
+                    || (t.task.bounds == Bounds::Equality
+                        && !matches!(t.task.kind, TaskKind::SupportPolygon { .. }))
+            });
+            if equality_only {
+                self.hqp.set_damping(k, self.task_damping);
+            }
         }
         // Level 0: joint limits.
         let st = self.limits_task.write(
@@ -501,18 +536,43 @@ impl Controller {
         flags
     }
 
-    /// Level satisfaction of every active client task after a solve.
+    /// Level satisfaction of every active client task after a solve: the level's remaining
+    /// violation is at most 5 % of what it asks of a robot at rest (the violation of its rows at
+    /// q̇ = 0), plus rounding. Also decides which levels the next step damps: above 10 % a
+    /// level is damped, below 2 % exact again (hysteresis, so that it does not toggle).
     fn mark_levels(&mut self) {
-        for (ct, report) in self.tasks.iter().zip(&mut self.reports) {
-            let Some(ct) = ct else { continue };
-            let k = self.solver_level[usize::from(ct.level)];
-            if !ct.active || k == usize::MAX {
-                report.level_satisfied = false;
+        let mut ratio = [0.0f64; MAX_CLIENT_LEVELS];
+        for (level, &k) in self.solver_level.iter().enumerate() {
+            if k == usize::MAX {
+                self.level_damped[level] = false;
                 continue;
             }
-            let scale =
-                self.hqp.level_rows(k).map(|j| self.hqp.row_value(j).abs()).fold(1.0_f64, f64::max);
-            report.level_satisfied = self.hqp.slack_norm(k) <= 1e-7 * scale;
+            let (mut demand, mut scale) = (0.0f64, 1.0f64);
+            for j in self.hqp.level_rows(k) {
+                let (lo, hi) = self.hqp.bounds(j);
+                let v = lo.max(0.0) + (-hi).max(0.0);
+                demand += v * v;
+                scale = scale.max(self.hqp.row_value(j).abs());
+            }
+            let slack = (self.hqp.slack_norm(k) - 1e-9 * scale).max(0.0);
+            ratio[level] = if demand > 0.0 {
+                slack / demand.sqrt()
+            } else if slack > 0.0 {
+                f64::INFINITY
+            } else {
+                0.0
+            };
+            if ratio[level] > 0.10 {
+                self.level_damped[level] = true;
+            } else if ratio[level] < 0.02 {
+                self.level_damped[level] = false;
+            }
+        }
+        for (ct, report) in self.tasks.iter().zip(&mut self.reports) {
+            let Some(ct) = ct else { continue };
+            let level = usize::from(ct.level);
+            report.level_satisfied =
+                ct.active && self.solver_level[level] != usize::MAX && ratio[level] <= 0.05;
         }
     }
 }

@@ -5,6 +5,8 @@ pub mod capsules;
 pub mod fit;
 pub mod hqp;
 pub mod kinematics;
+pub mod plot;
+pub mod simulate;
 
 /// The text of an input file and how errors name it.
 pub(crate) fn read_input(path: &std::path::Path) -> Result<(String, String), OfflineError> {

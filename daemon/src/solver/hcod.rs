@@ -459,6 +459,11 @@ impl Hqp {
         self.status
     }
 
+    /// Bounds `(lo, hi)` of row j.
+    pub fn bounds(&self, j: usize) -> (f64, f64) {
+        (self.lo[j], self.hi[j])
+    }
+
     /// `a_j · x` for the last solution.
     pub fn row_value(&self, j: usize) -> f64 {
         self.dot_row(j, &self.x)

@@ -1,0 +1,27 @@
+#!/usr/bin/env bash
+# Regenerate docs/scenarios/: run every scenario of config/scenarios/ with `hikd simulate`
+# (release build) and keep the summary and the plots the docs show (the CSVs stay in the
+# temporary directory; `hikd simulate SCENARIO --out DIR` writes them all).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+cargo build --release -q -p hik-daemon --bin hikd
+out=$(mktemp -d)
+trap 'rm -rf "$out"' EXIT
+docs=docs/scenarios
+mkdir -p "$docs"
+: > "$docs/summary.txt"
+for f in config/scenarios/*.toml; do
+  name=$(basename "$f" .toml)
+  target/release/hikd simulate "$f" --out "$out/$name" | tee -a "$docs/summary.txt"
+done
+cp "$out/1-moving-arm-static-obstacle/run0-distance.svg" "$docs/1-distance.svg"
+cp "$out/1-moving-arm-static-obstacle/run0-task-error.svg" "$docs/1-task-error.svg"
+cp "$out/1-moving-arm-static-obstacle/run0-joint-velocity.svg" "$docs/1-joint-velocity.svg"
+cp "$out/2-static-arm-moving-obstacle/run2-distance.svg" "$docs/2-distance-0.5.svg"
+cp "$out/2-static-arm-moving-obstacle/run5-distance.svg" "$docs/2-distance-4.svg"
+cp "$out/3-self-collision/run0-distance.svg" "$docs/3-distance.svg"
+cp "$out/4-inversion-of-hierarchy/run0-task-error.svg" "$docs/4-task-error.svg"
+cp "$out/4-inversion-of-hierarchy/run1-task-error.svg" "$docs/4-task-error-without-left.svg"
+cp "$out/gain-study/gain-study.svg" "$docs/gain-study.svg"
+sed -i 's/  wrote .*//; /^$/d' "$docs/summary.txt"
+echo "docs/scenarios regenerated"

@@ -1,0 +1,155 @@
+//! `hikctl` against a live `hikd`: the simulator plays the robot; tasks are pushed, listed and
+//! popped; obstacles added and removed; status and watch print; refusals exit 1 with the
+//! daemon's reason.
+
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+fn run(prefix: &str, args: &[&str]) -> Output {
+    Command::new(hik_tests::hikctl())
+        .args(["--prefix", prefix])
+        .args(args)
+        .output()
+        .expect("hikctl")
+}
+
+fn text(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned() + &String::from_utf8_lossy(&o.stderr)
+}
+
+/// Poll `hikctl status` until `ok` holds.
+fn wait_status(prefix: &str, what: &str, ok: impl Fn(&str) -> bool) -> String {
+    let end = Instant::now() + Duration::from_secs(60);
+    loop {
+        let o = run(prefix, &["status"]);
+        let t = text(&o);
+        if o.status.success() && ok(&t) {
+            return t;
+        }
+        assert!(Instant::now() < end, "{what}: last status:\n{t}");
+        std::thread::sleep(Duration::from_millis(100));
+    }
+}
+
+#[test]
+fn hikctl_drives_a_daemon_with_its_simulator() {
+    let prefix = format!("hik-ctl-{}", std::process::id());
+    let mut daemon = Command::new(hik_tests::hikd())
+        .args(["run", "--prefix", &prefix, "--priority", "0", "--log", "warn", "--duration", "120"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("hikd");
+    // The daemon's services appear; before that hikctl says the daemon is not running.
+    let end = Instant::now() + Duration::from_secs(60);
+    while !run(&prefix, &["tasks", "list"]).status.success() {
+        assert!(Instant::now() < end, "hikd did not come up");
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let mut sim = Command::new(hik_tests::hikctl())
+        .args([
+            "--prefix",
+            &prefix,
+            "sim",
+            "--duration",
+            "100",
+            "--latency-ms",
+            "1",
+            "--noise",
+            "1e-5",
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("hikctl sim");
+    wait_status(&prefix, "commanding", |t| t.contains("commanding"));
+
+    let push = run(
+        &prefix,
+        &[
+            "tasks",
+            "push",
+            "position",
+            "--frame",
+            "arm_left_7_link",
+            "--point",
+            "0,0,-0.1",
+            "--position",
+            "0.35,0.3,0.2",
+            "--gain",
+            "5",
+        ],
+    );
+    assert!(push.status.success(), "{}", text(&push));
+    let id = String::from_utf8_lossy(&push.stdout).trim().to_owned();
+    let list = text(&run(&prefix, &["tasks", "list"]));
+    assert!(list.contains("Position") && list.contains("hikctl"), "{list}");
+    let st = wait_status(&prefix, "task converged", |t| {
+        t.lines().any(|l| {
+            l.trim_start().starts_with(&format!("{id}  level 0"))
+                && l.contains("satisfied")
+                && l.split("error ")
+                    .nth(1)
+                    .and_then(|e| e.trim().parse::<f64>().ok())
+                    .is_some_and(|e| e < 1e-3)
+        })
+    });
+    assert!(st.contains("cycle allocations 0"), "{st}");
+
+    // Obstacles in and out.
+    let add = run(
+        &prefix,
+        &["obstacle", "add", "--id", "4", "--size", "0.05", "--position", "0.5,-0.3,0.2"],
+    );
+    assert!(add.status.success(), "{}", text(&add));
+    wait_status(&prefix, "obstacle alive", |t| t.contains("(1 alive)"));
+    assert!(run(&prefix, &["obstacle", "remove", "--id", "4"]).status.success());
+    wait_status(&prefix, "obstacle removed", |t| t.contains("(0 alive)"));
+
+    // Refusals carry the daemon's reason and exit 1.
+    let bad = run(
+        &prefix,
+        &["tasks", "push", "position", "--frame", "no_such_link", "--position", "0,0,0"],
+    );
+    assert!(!bad.status.success());
+    assert!(text(&bad).contains("unknown frame"), "{}", text(&bad));
+    let unknown = run(&prefix, &["tasks", "pop", "17"]);
+    assert!(!unknown.status.success() && text(&unknown).contains("unknown task"));
+    assert!(run(&prefix, &["tasks", "pop", &id]).status.success());
+    let watch = run(&prefix, &["watch", "--count", "1"]);
+    assert!(watch.status.success() && text(&watch).contains("wake-up"), "{}", text(&watch));
+
+    let _ = sim.kill();
+    let _ = sim.wait();
+    let _ = Command::new("kill").args(["-TERM", &daemon.id().to_string()]).status();
+    let st = daemon.wait().expect("hikd exit");
+    assert!(st.success(), "hikd exit {st}");
+    // Without a daemon, hikctl says so.
+    let none = run(&prefix, &["status"]);
+    assert!(!none.status.success() && text(&none).contains("no hikd serves"), "{}", text(&none));
+}
+
+#[test]
+fn the_demo_runs_the_daemon_and_the_simulator_and_writes_its_report() {
+    let _ = hik_tests::hikd(); // the demo starts the hikd beside hikctl
+    let dir = hik_tests::TempDir::new("demo");
+    let out = dir.path().join("report");
+    let o = Command::new(hik_tests::hikctl())
+        .args(["demo", "--duration", "5", "--no-live", "--out", out.to_str().unwrap()])
+        .output()
+        .expect("hikctl demo");
+    let t = text(&o);
+    assert!(o.status.success(), "{t}");
+    assert!(t.contains("demo finished") && t.contains("cycle allocations 0"), "{t}");
+    for f in
+        ["demo.csv", "distances.svg", "task-errors.svg", "compute.svg", "summary.txt", "hikd.log"]
+    {
+        let p = out.join(f);
+        assert!(p.metadata().is_ok_and(|m| m.len() > 0), "{} missing or empty", p.display());
+    }
+    let csv = std::fs::read_to_string(out.join("demo.csv")).unwrap();
+    assert!(csv.lines().count() > 50, "{} samples", csv.lines().count());
+    // The daemon the demo started is gone, its services with it.
+    let log = std::fs::read_to_string(out.join("hikd.log")).unwrap();
+    assert!(log.contains("shared-memory resources removed"), "{log}");
+}
