@@ -38,6 +38,9 @@ enum Command {
     Robots,
     /// Print the message limits this client was built with.
     Limits,
+    /// Print the layout of every message type as JSON (type names, sizes, field offsets), for
+    /// mirrors in other languages.
+    Layout,
     /// Print one status message.
     Status,
     /// A live view of the status: rate, cycle times, deadline misses, tasks, distances.
@@ -284,6 +287,10 @@ fn main() -> ExitCode {
                 shm::MAX_CLIENT_LEVELS
             );
             println!("max obstacles per message: {}", shm::MAX_OBSTACLES);
+            Ok(())
+        }
+        Command::Layout => {
+            println!("{}", shm::layout_json());
             Ok(())
         }
         Command::Status => connect(&cli.prefix, &cli.robot).and_then(|c| {

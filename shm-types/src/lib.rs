@@ -810,5 +810,118 @@ impl Status {
     }
 }
 
+/// Offsets of every field of every message type, as JSON (`{"Type": {"size": n,
+/// "fields": {"field": offset, …}}, …}`): for mirrors in other languages to check their layout
+/// against (iceoryx2 itself compares only name, size and alignment). `hikctl layout` prints it.
+pub fn layout_json() -> String {
+    macro_rules! ty {
+        ($out:ident, $t:ty { $($f:ident),* $(,)? }) => {{
+            let fields: Vec<String> = vec![$(format!("\"{}\": {}", stringify!($f), std::mem::offset_of!($t, $f))),*];
+            $out.push(format!(
+                "\"{}\": {{\"type_name\": \"{}\", \"size\": {}, \"align\": {}, \"fields\": {{{}}}}}",
+                stringify!($t),
+                type_name::<$t>(),
+                std::mem::size_of::<$t>(),
+                std::mem::align_of::<$t>(),
+                fields.join(", ")
+            ));
+        }};
+    }
+    let mut out = Vec::new();
+    ty!(out, JointState { stamp_ns, sequence, dof, flags, base_pose, position, velocity });
+    ty!(
+        out,
+        Command {
+            stamp_ns,
+            cycle,
+            state_sequence,
+            flags,
+            nv,
+            dof,
+            state_age_cycles,
+            velocity,
+            position
+        }
+    );
+    ty!(
+        out,
+        TaskSpec {
+            kind,
+            level,
+            options,
+            active,
+            axes,
+            joint_count,
+            gain,
+            frame,
+            point,
+            position,
+            orientation,
+            joints,
+            values,
+            lo,
+            hi,
+            weights,
+            feed_forward,
+            frame2,
+            axis,
+            vertex_count,
+            reserved,
+            vertices,
+        }
+    );
+    ty!(out, TaskRequest { op, update, owner, task, reserved, spec });
+    ty!(out, TaskInfo { id, level, kind, active, owner, rows, reserved });
+    ty!(out, TaskResponse { code, task, count, reserved, list });
+    ty!(
+        out,
+        ObstacleMsg {
+            id,
+            shape,
+            size,
+            position,
+            orientation,
+            linear_velocity,
+            angular_velocity,
+            ttl_s
+        }
+    );
+    ty!(out, ObstacleSet { stamp_ns, count, reserved, obstacles });
+    ty!(out, TaskState { id, level, active, level_satisfied, error_norm });
+    ty!(out, TimeStats { p50_ns, p99_ns, p999_ns, max_ns });
+    ty!(
+        out,
+        Status {
+            stamp_ns,
+            cycle,
+            rate_hz,
+            flags,
+            solver_iterations,
+            solver_status,
+            collision_rows,
+            collision_rows_dropped,
+            obstacles,
+            min_self_distance,
+            min_obstacle_distance,
+            overruns,
+            skipped_periods,
+            stale_cycles,
+            invalid_states,
+            invalid_obstacles,
+            rejected_requests,
+            solver_fallbacks,
+            cycle_allocations,
+            connection_allocations,
+            wake,
+            compute,
+            stages,
+            task_count,
+            runtime,
+            tasks,
+        }
+    );
+    format!("{{{}}}", out.join(", "))
+}
+
 #[cfg(test)]
 mod tests;

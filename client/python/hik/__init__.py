@@ -1,0 +1,309 @@
+"""Python client of the hik daemon, over iceoryx2's own Python bindings.
+
+Mirrors of the daemon's ``#[repr(C)]`` messages (protocol v1, ``hik_shm_types``) as
+``ctypes.Structure`` classes with the same type names, and a small :class:`Connection` that
+pushes, updates, pops and lists tasks, publishes joint state and obstacles, and reads commands
+and status. For tools and slow clients; the 1 kHz path belongs to Rust (NOTES.md 7.4b).
+
+Example::
+
+    import hik
+    with hik.Connection(prefix="hik", robot="reem-like") as c:
+        task = c.push(hik.position_task("arm_left_7_link", [0.35, 0.3, 0.2],
+                                        point=[0.0, 0.0, -0.1], gain=5.0))
+        status = c.status(timeout=2.0)
+        print(status.cycle, c.task_error(status, task))
+        c.pop(task)
+"""
+
+import ctypes
+import time
+
+import iceoryx2 as iox2
+
+PROTOCOL = 1
+MAX_DOF = 64
+MAX_VELOCITY_DOF = MAX_DOF + 6
+MAX_TASKS = 64
+MAX_TASK_ROWS = 6
+MAX_OBSTACLES = 32
+NAME_LEN = 64
+
+u8, u32, u64, f64 = ctypes.c_uint8, ctypes.c_uint32, ctypes.c_uint64, ctypes.c_double
+
+
+def _named(name):
+    def wrap(cls):
+        cls.type_name = staticmethod(lambda: f"hik.{name}/v{PROTOCOL}")
+        return cls
+
+    return wrap
+
+
+@_named("JointState")
+class JointState(ctypes.Structure):
+    _fields_ = [
+        ("stamp_ns", u64), ("sequence", u64), ("dof", u32), ("flags", u32),
+        ("base_pose", f64 * 7), ("position", f64 * MAX_DOF), ("velocity", f64 * MAX_DOF),
+    ]
+
+
+@_named("Command")
+class Command(ctypes.Structure):
+    _fields_ = [
+        ("stamp_ns", u64), ("cycle", u64), ("state_sequence", u64), ("flags", u32),
+        ("nv", u32), ("dof", u32), ("state_age_cycles", u32),
+        ("velocity", f64 * MAX_VELOCITY_DOF), ("position", f64 * MAX_DOF),
+    ]
+
+
+@_named("TaskSpec")
+class TaskSpec(ctypes.Structure):
+    _fields_ = [
+        ("kind", u32), ("level", u32), ("options", u32), ("active", u32), ("axes", u32),
+        ("joint_count", u32), ("gain", f64), ("frame", u8 * NAME_LEN), ("point", f64 * 3),
+        ("position", f64 * 3), ("orientation", f64 * 4), ("joints", u32 * MAX_TASK_ROWS),
+        ("values", f64 * MAX_TASK_ROWS), ("lo", f64 * MAX_TASK_ROWS), ("hi", f64 * MAX_TASK_ROWS),
+        ("weights", f64 * MAX_TASK_ROWS), ("feed_forward", f64 * MAX_TASK_ROWS),
+        ("frame2", u8 * NAME_LEN), ("axis", f64 * 3), ("vertex_count", u32), ("reserved", u32),
+        ("vertices", (f64 * 2) * MAX_TASK_ROWS),
+    ]
+
+
+@_named("TaskRequest")
+class TaskRequest(ctypes.Structure):
+    _fields_ = [("op", u32), ("update", u32), ("owner", u64), ("task", u32), ("reserved", u32), ("spec", TaskSpec)]
+
+
+@_named("TaskInfo")
+class TaskInfo(ctypes.Structure):
+    _fields_ = [("id", u32), ("level", u32), ("kind", u32), ("active", u32), ("owner", u64), ("rows", u32), ("reserved", u32)]
+
+
+@_named("TaskResponse")
+class TaskResponse(ctypes.Structure):
+    _fields_ = [("code", u32), ("task", u32), ("count", u32), ("reserved", u32), ("list", TaskInfo * MAX_TASKS)]
+
+
+@_named("Obstacle")
+class ObstacleMsg(ctypes.Structure):
+    _fields_ = [
+        ("id", u32), ("shape", u32), ("size", f64 * 3), ("position", f64 * 3), ("orientation", f64 * 4),
+        ("linear_velocity", f64 * 3), ("angular_velocity", f64 * 3), ("ttl_s", f64),
+    ]
+
+
+@_named("ObstacleSet")
+class ObstacleSet(ctypes.Structure):
+    _fields_ = [("stamp_ns", u64), ("count", u32), ("reserved", u32), ("obstacles", ObstacleMsg * MAX_OBSTACLES)]
+
+
+@_named("TaskState")
+class TaskState(ctypes.Structure):
+    _fields_ = [("id", u32), ("level", u32), ("active", u32), ("level_satisfied", u32), ("error_norm", f64)]
+
+
+@_named("TimeStats")
+class TimeStats(ctypes.Structure):
+    _fields_ = [("p50_ns", u64), ("p99_ns", u64), ("p999_ns", u64), ("max_ns", u64)]
+
+
+@_named("Status")
+class Status(ctypes.Structure):
+    _fields_ = [
+        ("stamp_ns", u64), ("cycle", u64), ("rate_hz", f64), ("flags", u32),
+        ("solver_iterations", u32), ("solver_status", u32), ("collision_rows", u32),
+        ("collision_rows_dropped", u32), ("obstacles", u32), ("min_self_distance", f64),
+        ("min_obstacle_distance", f64), ("overruns", u64), ("skipped_periods", u64),
+        ("stale_cycles", u64), ("invalid_states", u64), ("invalid_obstacles", u64),
+        ("rejected_requests", u64), ("solver_fallbacks", u64), ("cycle_allocations", u64),
+        ("connection_allocations", u64), ("wake", TimeStats), ("compute", TimeStats),
+        ("stages", TimeStats * 5), ("task_count", u32), ("runtime", u32),
+        ("tasks", TaskState * MAX_TASKS),
+    ]
+
+
+MESSAGES = [JointState, Command, TaskSpec, TaskRequest, TaskInfo, TaskResponse, ObstacleMsg,
+            ObstacleSet, TaskState, TimeStats, Status]
+
+# Codes (hik_shm_types).
+OP_PUSH, OP_UPDATE, OP_POP, OP_LIST = 1, 2, 3, 4
+KIND_POSITION, KIND_ORIENTATION, KIND_POSE, KIND_POSTURE = 1, 2, 3, 4
+KIND_RELATIVE_POSE, KIND_GAZE, KIND_CENTER_OF_MASS, KIND_SUPPORT_POLYGON = 5, 6, 7, 8
+UPDATE_TARGET, UPDATE_GAIN, UPDATE_LEVEL, UPDATE_ACTIVE = 1, 2, 4, 8
+TASK_INEQUALITY, TASK_WEIGHTS, TASK_FEED_FORWARD = 1, 2, 4
+SHAPE_SPHERE, SHAPE_CAPSULE, SHAPE_BOX = 1, 2, 3
+CMD_HOLD, CMD_STALE_INPUT, CMD_INVALID_INPUT = 1, 2, 16
+RESULT_CODES = {
+    0: "ok", 1: "unknown operation", 2: "unknown task kind", 3: "unknown frame", 4: "bad level",
+    5: "reserved level", 6: "non-finite value", 7: "gain must be > 0",
+    8: "bad rows (axes, joints)", 9: "bad bounds or weights", 10: "too many tasks",
+    11: "unknown task", 12: "not the owner", 13: "owner token must be non-zero", 14: "busy, retry",
+    15: "no masses in the URDF",
+}
+
+
+class Refused(Exception):
+    """The daemon answered a task request with an error code."""
+
+    def __init__(self, code):
+        self.code = code
+        super().__init__(f"hikd refused the request: {RESULT_CODES.get(code, code)} ({code})")
+
+
+def _name(s):
+    b = s.encode()
+    if len(b) > NAME_LEN or b"\0" in b:
+        raise ValueError(f"frame name {s!r} is longer than {NAME_LEN} bytes")
+    return (u8 * NAME_LEN)(*b)
+
+
+def position_task(frame, position, point=(0.0, 0.0, 0.0), gain=1.0, level=0):
+    """A point of ``frame`` to a world position [m]."""
+    s = TaskSpec()
+    s.kind, s.level, s.gain, s.active = KIND_POSITION, level, gain, 1
+    s.frame = _name(frame)
+    s.point[:] = list(point)
+    s.position[:] = list(position)
+    s.orientation[:] = [0.0, 0.0, 0.0, 1.0]
+    s.weights[:] = [1.0] * MAX_TASK_ROWS
+    return s
+
+
+class Connection:
+    """A connection to one daemon (``prefix``/``robot``); ``owner`` owns the tasks it pushes."""
+
+    def __init__(self, prefix="hik", robot="reem-like", owner=0x7079):
+        iox2.set_log_level_from_env_or(iox2.LogLevel.Error)
+        self.prefix, self.robot, self.owner = prefix, robot, owner
+        self.node = iox2.NodeBuilder.new().create(iox2.ServiceType.Ipc)
+        self._ports = {}
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def close(self):
+        """Delete every port and the node (a Python process otherwise leaves files behind)."""
+        for p in self._ports.values():
+            p.delete()
+        self._ports.clear()
+        self.node = None  # the node is removed when its last reference goes
+
+    def _service(self, channel):
+        return iox2.ServiceName.new(f"{self.prefix}/{self.robot}/{channel}")
+
+    def _port(self, key, make):
+        if key not in self._ports:
+            self._ports[key] = make()
+        return self._ports[key]
+
+    def _tasks(self):
+        def make():
+            svc = self.node.service_builder(self._service("tasks")).request_response(TaskRequest, TaskResponse).open()
+            return svc.client_builder().create()
+        return self._port("tasks", make)
+
+    def request(self, req, timeout=2.0):
+        """Send a task request; the response (any code)."""
+        pending = self._tasks().send_copy(req)
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            r = pending.receive()
+            if r is not None:
+                resp = TaskResponse.from_buffer_copy(r.payload().contents)
+                r.delete()
+                pending.delete()
+                return resp
+            time.sleep(0.0005)
+        pending.delete()
+        raise TimeoutError("no response from hikd")
+
+    def _checked(self, req):
+        r = self.request(req)
+        if r.code != 0:
+            raise Refused(r.code)
+        return r
+
+    def push(self, spec):
+        """Push a task; its id."""
+        req = TaskRequest(op=OP_PUSH, owner=self.owner)
+        req.spec = spec
+        return self._checked(req).task
+
+    def set_target(self, task, position, orientation=(0.0, 0.0, 0.0, 1.0)):
+        """Stream a new target to an own task."""
+        req = TaskRequest(op=OP_UPDATE, owner=self.owner, task=task, update=UPDATE_TARGET)
+        req.spec.position[:] = list(position)
+        req.spec.orientation[:] = list(orientation)
+        self._checked(req)
+
+    def pop(self, task):
+        """Remove an own task."""
+        self._checked(TaskRequest(op=OP_POP, owner=self.owner, task=task))
+
+    def list(self):
+        """Every task of the daemon, as TaskInfo structures."""
+        r = self._checked(TaskRequest(op=OP_LIST, owner=self.owner))
+        return [r.list[i] for i in range(r.count)]
+
+    def _publisher(self, channel, t):
+        def make():
+            svc = self.node.service_builder(self._service(channel)).publish_subscribe(t).open()
+            return svc.publisher_builder().create()
+        return self._port(("pub", channel), make)
+
+    def _subscriber(self, channel, t):
+        def make():
+            svc = self.node.service_builder(self._service(channel)).publish_subscribe(t).open()
+            return svc.subscriber_builder().create()
+        return self._port(("sub", channel), make)
+
+    def publish_joint_state(self, positions, sequence):
+        """Publish a joint state (positions in the configuration's joint order)."""
+        s = JointState(sequence=sequence, dof=len(positions))
+        s.position[: len(positions)] = list(positions)
+        self._publisher("joint_state", JointState).send_copy(s)
+
+    def publish_obstacle(self, obstacle_id, position, radius, ttl=1.0):
+        """Publish one sphere obstacle (world position [m], radius [m], time to live [s])."""
+        o = ObstacleSet(count=1)
+        o.obstacles[0].id, o.obstacles[0].shape, o.obstacles[0].ttl_s = obstacle_id, SHAPE_SPHERE, ttl
+        o.obstacles[0].size[0] = radius
+        o.obstacles[0].position[:] = list(position)
+        o.obstacles[0].orientation[:] = [0.0, 0.0, 0.0, 1.0]
+        self._publisher("obstacles", ObstacleSet).send_copy(o)
+
+    def command(self):
+        """The newest command since the last call, or None."""
+        last = None
+        sub = self._subscriber("command", Command)
+        while (s := sub.receive()) is not None:
+            last = Command.from_buffer_copy(s.payload().contents)
+            s.delete()
+        return last
+
+    def status(self, timeout=2.0):
+        """The newest status (waits up to ``timeout`` seconds for one)."""
+        sub = self._subscriber("status", Status)
+        end = time.monotonic() + timeout
+        last = None
+        while True:
+            while (s := sub.receive()) is not None:
+                last = Status.from_buffer_copy(s.payload().contents)
+                s.delete()
+            if last is not None:
+                return last
+            if time.monotonic() >= end:
+                raise TimeoutError("no status from hikd")
+            time.sleep(0.002)
+
+    @staticmethod
+    def task_error(status, task):
+        """The error norm of task ``task`` in ``status`` (None if absent)."""
+        for i in range(status.task_count):
+            if status.tasks[i].id == task:
+                return status.tasks[i].error_norm
+        return None
