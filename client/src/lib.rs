@@ -178,6 +178,17 @@ impl Connection {
 
     /// A publisher of joint states (the robot driver's side, or a simulator).
     ///
+    /// ```no_run
+    /// # let hik = hik_client::Connection::open("hik", "reem-like")?;
+    /// let states = hik.joint_state_publisher()?;
+    /// let mut s = hik_client::shm::JointState::zeroed();
+    /// s.sequence = 1;
+    /// s.dof = 18;
+    /// s.position[3] = 0.2; // [rad], the configuration's joint order
+    /// states.send(&s)?;
+    /// # Ok::<(), hik_client::ClientError>(())
+    /// ```
+    ///
     /// # Errors
     /// [`ClientError`].
     pub fn joint_state_publisher(&self) -> Result<StatePublisher, ClientError> {
@@ -189,6 +200,16 @@ impl Connection {
     }
 
     /// A subscriber of commands.
+    ///
+    /// ```no_run
+    /// # let hik = hik_client::Connection::open("hik", "reem-like")?;
+    /// let commands = hik.command_subscriber()?;
+    /// if let Some(c) = commands.try_next()? {
+    ///     let hold = c.flags & hik_client::shm::CMD_HOLD != 0;
+    ///     println!("cycle {} answers state {}: hold {hold}", c.cycle, c.state_sequence);
+    /// }
+    /// # Ok::<(), hik_client::ClientError>(())
+    /// ```
     ///
     /// # Errors
     /// [`ClientError`].
@@ -202,6 +223,13 @@ impl Connection {
 
     /// A subscriber of status messages.
     ///
+    /// ```no_run
+    /// # let hik = hik_client::Connection::open("hik", "reem-like")?;
+    /// let status = hik.status_subscriber()?.wait(std::time::Duration::from_secs(1))?;
+    /// println!("compute p99 {} ns, deadline misses {}", status.compute.p99_ns, status.overruns);
+    /// # Ok::<(), hik_client::ClientError>(())
+    /// ```
+    ///
     /// # Errors
     /// [`ClientError`].
     pub fn status_subscriber(&self) -> Result<StatusSubscriber, ClientError> {
@@ -213,6 +241,24 @@ impl Connection {
     }
 
     /// A publisher of obstacles.
+    ///
+    /// ```no_run
+    /// use hik_client::shm::{ObstacleMsg, ObstacleSet, ShapeCode};
+    /// # let hik = hik_client::Connection::open("hik", "reem-like")?;
+    /// let mut set = ObstacleSet::empty();
+    /// set.count = 1;
+    /// set.obstacles[0] = ObstacleMsg {
+    ///     id: 7,
+    ///     shape: ShapeCode::Sphere as u32,
+    ///     size: [0.05, 0.0, 0.0],           // radius [m]
+    ///     position: [0.5, 0.0, 0.3],        // world [m]
+    ///     linear_velocity: [0.0, 0.2, 0.0], // [m/s]
+    ///     ttl_s: 0.5,
+    ///     ..ObstacleMsg::EMPTY
+    /// };
+    /// hik.obstacle_publisher()?.send(&set)?;
+    /// # Ok::<(), hik_client::ClientError>(())
+    /// ```
     ///
     /// # Errors
     /// [`ClientError`].
@@ -226,6 +272,21 @@ impl Connection {
 
     /// A task client with owner token `owner` (non-zero; the same token owns the same
     /// tasks across reconnections).
+    ///
+    /// ```no_run
+    /// use hik_client::{ClientError, Task, shm::ResultCode};
+    /// # let hik = hik_client::Connection::open("hik", "reem-like")?;
+    /// let tasks = hik.tasks(42)?;
+    /// let hand = Task::position("arm_left_7_link", [0.4, 0.2, 0.3]).gain(5.0).build().unwrap();
+    /// let id = tasks.push(&hand)?;
+    /// tasks.set_target(id, [0.4, 0.1, 0.3], [0.0, 0.0, 0.0, 1.0])?; // stream targets
+    /// match tasks.push(&Task::position("no_link", [0.0; 3]).build().unwrap()) {
+    ///     Err(ClientError::Refused { code: ResultCode::UnknownFrame }) => {}
+    ///     other => panic!("{other:?}"),
+    /// }
+    /// tasks.pop(id)?;
+    /// # Ok::<(), hik_client::ClientError>(())
+    /// ```
     ///
     /// # Errors
     /// [`ClientError`].
