@@ -12,6 +12,7 @@ use hik_client::shm::{
 };
 use hik_client::{ClientError, Connection, Task};
 
+mod bench;
 mod demo;
 
 /// The owner token of hikctl's tasks: every hikctl invocation may change or pop them.
@@ -61,6 +62,27 @@ enum Command {
     /// A kinematic robot: integrates the commands at the robot's rate and publishes the joint
     /// state (for running hikd without hardware).
     Sim(SimArgs),
+    /// Start hikd (full stack: all self pairs in reach, two hand tasks, gaze, posture) and a
+    /// simulated robot, with a baseline thread that only sleeps to absolute deadlines; record
+    /// wake-up, compute per cycle and per stage, state-to-command latency, deadline misses;
+    /// write JSON, a percentile table and an SVG latency histogram; print the ratio table.
+    Bench {
+        /// Control rate (Hz).
+        #[arg(long, default_value_t = 1000.0)]
+        rate: f64,
+        /// Run length (s).
+        #[arg(long, default_value_t = 60.0)]
+        duration: f64,
+        /// A busy load beside the daemon (one spinning thread).
+        #[arg(long)]
+        load: bool,
+        /// SCHED_FIFO priority of the daemon's cycle and the baseline (0: SCHED_OTHER).
+        #[arg(long, default_value_t = 80)]
+        priority: u8,
+        /// Report directory.
+        #[arg(long, default_value = "hik-bench-report")]
+        out: PathBuf,
+    },
     /// Start hikd on the embedded default robot and the simulator, run a scripted scenario
     /// (both hands sweep around the torso and past each other while a sphere crosses the
     /// workspace) with the live view, then write a report folder (CSV, SVG plots, summary).
@@ -315,6 +337,9 @@ fn main() -> ExitCode {
         Command::Tasks(t) => connect(&cli.prefix, &cli.robot).and_then(|c| tasks(&c, t)),
         Command::Obstacle(o) => connect(&cli.prefix, &cli.robot).and_then(|c| obstacle(&c, o)),
         Command::Sim(a) => sim(&cli.prefix, &cli.robot, &a),
+        Command::Bench { rate, duration, load, priority, out } => {
+            bench::run(&bench::BenchArgs { rate, duration, load, out, priority })
+        }
         Command::Demo { out, duration, no_live } => {
             use std::io::IsTerminal as _;
             let live = !no_live && std::io::stdout().is_terminal();

@@ -47,6 +47,9 @@ enum Command {
         /// Log level: error, warn, info, debug, trace.
         #[arg(long, default_value = "info")]
         log: tracing::Level,
+        /// At a clean stop, write the cycle's latency histograms and counters to this JSON file.
+        #[arg(long)]
+        report: Option<PathBuf>,
     },
     /// Validate a configuration and print its resolved summary (joints, limits, links,
     /// capsules), or every error with file, key path and reason. Exit code 0 or 1.
@@ -137,7 +140,7 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
-        Command::Run { config, name, prefix, rate, priority, duration, log } => {
+        Command::Run { config, name, prefix, rate, priority, duration, log, report } => {
             use std::io::IsTerminal as _;
             tracing_subscriber::fmt()
                 .with_writer(std::io::stderr)
@@ -151,6 +154,7 @@ fn main() -> ExitCode {
                 rate_hz: rate,
                 priority,
                 duration_s: duration,
+                report,
             })
         }
         Command::CheckConfig { config } => {

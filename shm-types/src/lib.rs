@@ -690,6 +690,8 @@ impl TaskState {
 pub struct TimeStats {
     /// Median.
     pub p50_ns: u64,
+    /// 90th percentile.
+    pub p90_ns: u64,
     /// 99th percentile.
     pub p99_ns: u64,
     /// 99.9th percentile.
@@ -700,7 +702,7 @@ pub struct TimeStats {
 
 impl TimeStats {
     /// All zero.
-    pub const ZERO: Self = Self { p50_ns: 0, p99_ns: 0, p999_ns: 0, max_ns: 0 };
+    pub const ZERO: Self = Self { p50_ns: 0, p90_ns: 0, p99_ns: 0, p999_ns: 0, max_ns: 0 };
 }
 
 /// Stages of a cycle, in [`Status::stages`] order.
@@ -888,7 +890,7 @@ pub fn layout_json() -> String {
     );
     ty!(out, ObstacleSet { stamp_ns, count, reserved, obstacles });
     ty!(out, TaskState { id, level, active, level_satisfied, error_norm });
-    ty!(out, TimeStats { p50_ns, p99_ns, p999_ns, max_ns });
+    ty!(out, TimeStats { p50_ns, p90_ns, p99_ns, p999_ns, max_ns });
     ty!(
         out,
         Status {

@@ -107,7 +107,7 @@ fn every_message_is_dense_in_declaration_order() {
         obstacles: [ObstacleMsg; MAX_OBSTACLES]
     });
     dense!(TaskState { id: u32, level: u32, active: u32, level_satisfied: u32, error_norm: f64 });
-    dense!(TimeStats { p50_ns: u64, p99_ns: u64, p999_ns: u64, max_ns: u64 });
+    dense!(TimeStats { p50_ns: u64, p90_ns: u64, p99_ns: u64, p999_ns: u64, max_ns: u64 });
     dense!(Status {
         stamp_ns: u64,
         cycle: u64,

@@ -153,3 +153,36 @@ fn the_demo_runs_the_daemon_and_the_simulator_and_writes_its_report() {
     let log = std::fs::read_to_string(out.join("hikd.log")).unwrap();
     assert!(log.contains("shared-memory resources removed"), "{log}");
 }
+
+#[test]
+fn bench_records_the_daemon_beside_a_baseline_and_writes_its_report() {
+    let _ = hik_tests::hikd();
+    let dir = hik_tests::TempDir::new("bench");
+    let out = dir.path().join("report");
+    let o = Command::new(hik_tests::hikctl())
+        .args(["bench", "--duration", "3", "--priority", "0", "--out", out.to_str().unwrap()])
+        .output()
+        .expect("hikctl bench");
+    let t = text(&o);
+    assert!(o.status.success(), "{t}");
+    for row in [
+        "baseline wake-up",
+        "daemon wake-up",
+        "daemon compute",
+        "solve",
+        "state → command",
+        "daemon / baseline wake-up: p50",
+    ] {
+        assert!(t.contains(row), "no {row:?} in\n{t}");
+    }
+    assert!(t.contains("cycle allocations 0"), "{t}");
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("bench.json")).unwrap()).unwrap();
+    assert_eq!(json["schema"], "hik.bench.v1");
+    assert!(json["daemon"]["cycles"].as_u64().unwrap() > 1000, "{}", json["daemon"]["cycles"]);
+    for k in ["baseline_wake", "state_to_command"] {
+        assert!(!json[k]["buckets_ns_count"].as_array().unwrap().is_empty(), "{k}");
+    }
+    let svg = std::fs::read_to_string(out.join("latency-histogram.svg")).unwrap();
+    assert!(svg.starts_with("<svg") && svg.contains("baseline wake-up"));
+}

@@ -105,7 +105,7 @@ class TaskState(ctypes.Structure):
 
 @_named("TimeStats")
 class TimeStats(ctypes.Structure):
-    _fields_ = [("p50_ns", u64), ("p99_ns", u64), ("p999_ns", u64), ("max_ns", u64)]
+    _fields_ = [("p50_ns", u64), ("p90_ns", u64), ("p99_ns", u64), ("p999_ns", u64), ("max_ns", u64)]
 
 
 @_named("Status")

@@ -132,8 +132,17 @@ pub struct CycleSetup {
 /// What the cycle thread reports once it is running, or why it could not start.
 pub type Startup = Result<Vec<String>, ipc::IpcError>;
 
-/// The thread body: set up, report through `started`, loop until `shared.stop`.
-pub fn run(mut s: CycleSetup, started: std::sync::mpsc::Sender<Startup>) {
+/// What the cycle thread hands back when it stops: its histograms and last status.
+pub struct CycleReport {
+    /// Wake-up latency, compute, then the stages ([`hik_shm_types::STAGES`]).
+    pub histograms: [Latency; 7],
+    /// The last status message (with the final counters).
+    pub status: Box<Status>,
+}
+
+/// The thread body: set up, report through `started`, loop until `shared.stop`; the
+/// histograms come back at the end (None if it never started).
+pub fn run(mut s: CycleSetup, started: std::sync::mpsc::Sender<Startup>) -> Option<CycleReport> {
     let cfg = ipc::config();
     let ports = match ipc::node(&cfg, &s.names.cycle_node())
         .and_then(|node| ipc::cycle_ports(&node, &s.names).map(|p| (node, p)))
@@ -141,7 +150,7 @@ pub fn run(mut s: CycleSetup, started: std::sync::mpsc::Sender<Startup>) {
         Ok(p) => p,
         Err(e) => {
             let _ = started.send(Err(e));
-            return;
+            return None;
         }
     };
     let (_node, ports) = ports;
@@ -169,7 +178,7 @@ pub fn run(mut s: CycleSetup, started: std::sync::mpsc::Sender<Startup>) {
     status.rate_hz = s.rate_hz;
     let mut cmd = Box::new(Command::zeroed());
     if started.send(Ok(warnings)).is_err() {
-        return;
+        return None;
     }
     drop(started);
     alloc::count_this_thread();
@@ -344,6 +353,18 @@ pub fn run(mut s: CycleSetup, started: std::sync::mpsc::Sender<Startup>) {
             let _ = s.events.push(RtEvent::Overrun { cycle, late_ns: late, skipped: missed });
         }
     }
+    s.cycle.fill_status(&mut status);
+    status.cycle = cycle;
+    status.overruns = overruns;
+    status.skipped_periods = skipped;
+    status.cycle_allocations = steady_allocations;
+    status.connection_allocations = connection_allocations;
+    status.wake = hist[0].stats();
+    status.compute = hist[1].stats();
+    for (k, st) in status.stages.iter_mut().enumerate() {
+        *st = hist[2 + k].stats();
+    }
+    Some(CycleReport { histograms: hist, status })
 }
 
 /// Which allocations of the cycle are iceoryx2 connecting or disconnecting a peer.

@@ -48,6 +48,8 @@ pub struct RunOptions {
     pub priority: Option<u8>,
     /// Stop after this many seconds (tests, benchmarks).
     pub duration_s: Option<f64>,
+    /// At a clean stop, write the cycle's histograms and final counters here (JSON).
+    pub report: Option<std::path::PathBuf>,
 }
 
 /// Run the daemon until SIGTERM/SIGINT (or `duration_s`).
@@ -292,8 +294,16 @@ fn run_inner(opts: &RunOptions, stop: &Arc<AtomicBool>) -> Result<(), String> {
     system::notify(&[sd_notify::NotifyState::Stopping]);
     info!("stopping");
     shared.stop.store(true, Ordering::Relaxed);
-    if handle.join().is_err() {
-        failure = Some("the cycle thread panicked".to_owned());
+    match handle.join() {
+        Err(_) => failure = Some("the cycle thread panicked".to_owned()),
+        Ok(Some(report)) => {
+            if let Some(path) = &opts.report
+                && let Err(e) = write_report(path, &report, rate)
+            {
+                warn!("cannot write the report {}: {e}", path.display());
+            }
+        }
+        Ok(None) => {}
     }
     while return_rx.pop().is_ok() {}
     drop(server);
@@ -305,4 +315,32 @@ fn run_inner(opts: &RunOptions, stop: &Arc<AtomicBool>) -> Result<(), String> {
             Ok(())
         }
     }
+}
+
+/// The cycle's histograms and final counters as JSON (`hikd run --report`).
+fn write_report(path: &std::path::Path, r: &cycle::CycleReport, rate: f64) -> std::io::Result<()> {
+    use serde_json::json;
+    let stats = |t: &hik_shm_types::TimeStats| json!({"p50_ns": t.p50_ns, "p90_ns": t.p90_ns, "p99_ns": t.p99_ns, "p999_ns": t.p999_ns, "max_ns": t.max_ns});
+    let names = ["wake", "compute"].into_iter().chain(hik_shm_types::STAGES);
+    let mut hist = serde_json::Map::new();
+    for (name, h) in names.zip(&r.histograms) {
+        let b: Vec<[u64; 2]> = h.buckets().into_iter().map(|(v, c)| [v, c]).collect();
+        hist.insert(name.to_owned(), json!({"stats": stats(&h.stats()), "buckets_ns_count": b}));
+    }
+    let s = &r.status;
+    let doc = json!({
+        "schema": "hik.run-report.v1",
+        "rate_hz": rate,
+        "cycles": s.cycle,
+        "overruns": s.overruns,
+        "skipped_periods": s.skipped_periods,
+        "stale_cycles": s.stale_cycles,
+        "invalid_states": s.invalid_states,
+        "solver_fallbacks": s.solver_fallbacks,
+        "cycle_allocations": s.cycle_allocations,
+        "connection_allocations": s.connection_allocations,
+        "runtime_bits": s.runtime,
+        "histograms": hist,
+    });
+    std::fs::write(path, serde_json::to_string_pretty(&doc).unwrap_or_default())
 }

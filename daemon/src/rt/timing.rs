@@ -43,13 +43,19 @@ impl Latency {
         let _ = self.h.record(ns.clamp(1, HIGHEST_NS));
     }
 
-    /// p50, p99, p99.9 and max. A scan of the counts (a few thousand); no allocation.
+    /// The recorded values as (value \[ns\], count) pairs, for a histogram plot.
+    pub fn buckets(&self) -> Vec<(u64, u64)> {
+        self.h.iter_recorded().map(|v| (v.value_iterated_to(), v.count_at_value())).collect()
+    }
+
+    /// p50, p90, p99, p99.9 and max. A scan of the counts (a few thousand); no allocation.
     pub fn stats(&self) -> TimeStats {
         if self.h.is_empty() {
             return TimeStats::ZERO;
         }
         TimeStats {
             p50_ns: self.h.value_at_quantile(0.5),
+            p90_ns: self.h.value_at_quantile(0.9),
             p99_ns: self.h.value_at_quantile(0.99),
             p999_ns: self.h.value_at_quantile(0.999),
             max_ns: self.h.max(),
