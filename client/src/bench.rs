@@ -30,6 +30,10 @@ pub struct BenchArgs {
     pub out: PathBuf,
     /// SCHED_FIFO priority of the daemon's cycle and of the baseline (0: SCHED_OTHER).
     pub priority: u8,
+    /// `reem-like` (embedded) or `talos` (the TALOS upper body of ../shared).
+    pub robot: String,
+    /// The shared data directory (for `talos`).
+    pub shared: PathBuf,
 }
 
 fn err(msg: impl Into<String>) -> ClientError {
@@ -89,16 +93,18 @@ fn baseline(rate: f64, priority: u8, stop: &AtomicBool) -> (Histogram<u64>, bool
 /// from publishing a state to receiving the command that answers it.
 fn robot(
     prefix: &str,
-    n: usize,
+    name: &str,
+    initial: Vec<f64>,
     rate: f64,
     stop: &AtomicBool,
     lat: &Mutex<Histogram<u64>>,
 ) -> Result<(), ClientError> {
-    let c = Connection::open(prefix, "reem-like")?;
+    let n = initial.len();
+    let c = Connection::open(prefix, name)?;
     let state = c.joint_state_publisher()?;
     let cmds = c.command_subscriber()?;
     let dt = 1.0 / rate;
-    let mut q = vec![0.0; n];
+    let mut q = initial;
     let mut v = vec![0.0; n];
     let mut sent = vec![0u64; 4096];
     let mut answered = vec![false; 4096];
@@ -156,24 +162,80 @@ fn robot(
     Ok(())
 }
 
-/// The configuration of the full-stack case: the default robot with every self pair in reach.
-fn write_config(dir: &Path) -> Result<PathBuf, ClientError> {
-    let r = hik_client::builtin::ROBOTS
-        .iter()
-        .find(|r| r.name == "reem-like")
-        .ok_or_else(|| err("no builtin reem-like"))?;
-    let text = r.config.replace("influence-distance = 0.10", "influence-distance = 10.0");
-    if text == r.config {
-        return Err(err("the default configuration has no influence distance to widen"));
-    }
+/// The configuration of the full-stack case: every self pair in reach (d_i = 10 m). For
+/// `reem-like` the embedded configuration widened; for `talos` one made from ../shared: capsules
+/// fitted to the meshes (each gripper merged into one hand body, the wrist F/T links into arm 7)
+/// and the collision matrix from the SRDF, adjacency and the default pose.
+fn write_config(a: &BenchArgs, dir: &Path) -> Result<PathBuf, ClientError> {
     let io = |e: std::io::Error| err(e.to_string());
     std::fs::create_dir_all(dir).map_err(io)?;
-    for (name, body) in r.files {
-        std::fs::write(dir.join(name), body).map_err(io)?;
+    match a.robot.as_str() {
+        "reem-like" => {
+            let r = hik_client::builtin::ROBOTS
+                .iter()
+                .find(|r| r.name == "reem-like")
+                .ok_or_else(|| err("no builtin reem-like"))?;
+            let text = r.config.replace("influence-distance = 0.10", "influence-distance = 10.0");
+            if text == r.config {
+                return Err(err("the default configuration has no influence distance to widen"));
+            }
+            for (name, body) in r.files {
+                std::fs::write(dir.join(name), body).map_err(io)?;
+            }
+            let path = dir.join("reem-like.toml");
+            std::fs::write(&path, text).map_err(io)?;
+            Ok(path)
+        }
+        "talos" => {
+            let root = a.shared.join("robots/talos-upper-body/talos_description");
+            let urdf = root.join("urdf/talos_upper_body.urdf").canonicalize().map_err(|e| {
+                err(format!(
+                    "the TALOS upper body of ../shared ({}): {e}; pass --shared DIR",
+                    root.display()
+                ))
+            })?;
+            let merge = [
+                "arm_left_7_link",
+                "arm_right_7_link",
+                "gripper_left_base_link",
+                "gripper_right_base_link",
+            ];
+            let opts = hik_daemon::offline::fit::FitOptions {
+                merge_into: merge.iter().map(|s| s.to_string()).collect(),
+                ..Default::default()
+            };
+            let fitted =
+                hik_daemon::offline::fit::run(&urdf, &opts).map_err(|e| err(e.to_string()))?;
+            let head = format!(
+                "# TALOS upper body (../shared), every self pair in reach. Made by hikctl bench.\n\
+                 [robot]\nurdf = \"{}\"\n\n[collision]\ninfluence-distance = 10.0\n",
+                urdf.display()
+            );
+            let capsules = hik_daemon::offline::fit::to_config(&urdf, &fitted);
+            let path = dir.join("talos.toml");
+            std::fs::write(&path, format!("{head}\n{capsules}")).map_err(io)?;
+            let robot = hik_daemon::setup::load(&hik_config::ConfigSource::File(path.clone()))
+                .map_err(|e| err(e.to_string()))?;
+            let srdf = std::fs::read_to_string(root.join("talos.srdf")).map_err(io)?;
+            let m = hik_daemon::collision::matrix::generate(
+                &robot,
+                &hik_daemon::collision::matrix::MatrixOptions {
+                    samples: 0,
+                    seed: 1,
+                    srdf: Some((srdf, "talos.srdf".into())),
+                },
+            )
+            .map_err(|e| err(e.to_string()))?;
+            std::fs::write(dir.join("talos.collision.toml"), m.file.to_toml()).map_err(io)?;
+            let head = head.replace(
+                "influence-distance = 10.0\n",
+                "influence-distance = 10.0\nmatrix = \"talos.collision.toml\"\n",
+            );
+            std::fs::write(&path, format!("{head}\n{capsules}")).map_err(io)?;
+            Ok(path)
+        }
+        other => Err(err(format!("--robot {other}: reem-like or talos"))),
     }
-    let path = dir.join("reem-like.toml");
-    std::fs::write(&path, text).map_err(io)?;
-    Ok(path)
 }
 
 fn pct(h: &Histogram<u64>) -> [u64; 5] {
@@ -208,7 +270,19 @@ pub fn run(a: &BenchArgs) -> Result<(), ClientError> {
     if !hikd.exists() {
         return Err(err(format!("{} not found: cargo build --release --bins", hikd.display())));
     }
-    let config = write_config(&a.out.join("config"))?;
+    let config = write_config(a, &a.out.join("config"))?;
+    let name = a.robot.clone();
+    let model = hik_daemon::setup::load(&hik_config::ConfigSource::File(config.clone()))
+        .map_err(|e| err(e.to_string()))?;
+    let initial = model.config.control.posture_reference.clone();
+    // The hands' positions at the posture: the targets circle around them.
+    let mut kin = model.kinematics.clone();
+    kin.update(&initial);
+    let at = |link: &str| -> Result<[f64; 3], ClientError> {
+        let l = kin.link_id(link).ok_or_else(|| err(format!("no link {link}")))?;
+        Ok(kin.point_world(l, &nalgebra::Vector3::new(0.0, 0.0, -0.1)).into())
+    };
+    let (l0, r0) = (at("arm_left_7_link")?, at("arm_right_7_link")?);
     let prefix = format!("hik-bench-{}", std::process::id());
     let report = a.out.join("hikd-report.json");
     let _ = std::fs::remove_file(&report);
@@ -220,7 +294,7 @@ pub fn run(a: &BenchArgs) -> Result<(), ClientError> {
             .arg(&config)
             .args([
                 "--name",
-                "reem-like",
+                &name,
                 "--prefix",
                 &prefix,
                 "--rate",
@@ -228,7 +302,7 @@ pub fn run(a: &BenchArgs) -> Result<(), ClientError> {
                 "--priority",
                 &prio,
                 "--log",
-                "warn",
+                "info",
                 "--report",
             ])
             .arg(&report)
@@ -237,7 +311,7 @@ pub fn run(a: &BenchArgs) -> Result<(), ClientError> {
             .spawn()
             .map_err(|e| err(format!("starting hikd: {e}")))?,
     );
-    let conn = Connection::open(&prefix, "reem-like")?;
+    let conn = Connection::open(&prefix, &name)?;
     let t0 = Instant::now();
     let (tasks, status) = loop {
         match (conn.tasks(0xbe4c), conn.status_subscriber()) {
@@ -251,8 +325,9 @@ pub fn run(a: &BenchArgs) -> Result<(), ClientError> {
     let stop = Arc::new(AtomicBool::new(false));
     let lat = Arc::new(Mutex::new(hist()));
     let sim = {
-        let (stop, lat, prefix, r) = (stop.clone(), lat.clone(), prefix.clone(), a.rate);
-        std::thread::spawn(move || robot(&prefix, 18, r, &stop, &lat))
+        let (stop, lat, prefix, r, name, q0) =
+            (stop.clone(), lat.clone(), prefix.clone(), a.rate, name.clone(), initial.clone());
+        std::thread::spawn(move || robot(&prefix, &name, q0, r, &stop, &lat))
     };
     let base = {
         let (stop, r, p) = (stop.clone(), a.rate, a.priority);
@@ -275,10 +350,11 @@ pub fn run(a: &BenchArgs) -> Result<(), ClientError> {
     let hand = |f: &str, p: [f64; 3]| {
         Task::position(f, p).point([0.0, 0.0, -0.1]).gain(5.0).level(0).build()
     };
-    let left =
-        tasks.push(&hand("arm_left_7_link", [0.35, 0.25, 0.2]).map_err(|e| err(e.to_string()))?)?;
-    let right = tasks
-        .push(&hand("arm_right_7_link", [0.35, -0.25, 0.2]).map_err(|e| err(e.to_string()))?)?;
+    // Hands forward and up from the posture, then circling there.
+    let fwd = |p: [f64; 3]| [p[0] + 0.3, p[1], p[2] + 0.3];
+    let (lc, rc) = (fwd(l0), fwd(r0));
+    let left = tasks.push(&hand("arm_left_7_link", lc).map_err(|e| err(e.to_string()))?)?;
+    let right = tasks.push(&hand("arm_right_7_link", rc).map_err(|e| err(e.to_string()))?)?;
     let gaze = tasks.push(
         &Task::gaze("head_2_link", [1.0, 0.0, 0.0], [0.8, 0.0, 0.6])
             .gain(2.0)
@@ -291,8 +367,16 @@ pub fn run(a: &BenchArgs) -> Result<(), ClientError> {
     while start.elapsed().as_secs_f64() < a.duration {
         let t = start.elapsed().as_secs_f64();
         let (s, c) = (t * 1.2).sin_cos();
-        tasks.set_target(left, [0.35 + 0.08 * c, 0.25 + 0.08 * s, 0.2], [0.0, 0.0, 0.0, 1.0])?;
-        tasks.set_target(right, [0.35 + 0.08 * s, -0.25 + 0.08 * c, 0.1], [0.0, 0.0, 0.0, 1.0])?;
+        tasks.set_target(
+            left,
+            [lc[0] + 0.08 * c, lc[1] + 0.08 * s, lc[2]],
+            [0.0, 0.0, 0.0, 1.0],
+        )?;
+        tasks.set_target(
+            right,
+            [rc[0] + 0.08 * s, rc[1] + 0.08 * c, rc[2] - 0.1],
+            [0.0, 0.0, 0.0, 1.0],
+        )?;
         tasks.set_target(gaze, [0.8, 0.3 * s, 0.6], [0.0, 0.0, 0.0, 1.0])?;
         if last_line.elapsed() >= Duration::from_secs(1) {
             if let Some(st) = status.latest()? {
@@ -359,7 +443,8 @@ fn summarize(
     let daemon_fifo = doc["runtime_bits"].as_u64().unwrap_or(0) & u64::from(RT_FIFO) != 0;
     let _ = writeln!(
         o,
-        "hikctl bench: builtin:reem-like, full stack (all self pairs in reach, two hand tasks, gaze, posture), {} Hz, {} s{}; daemon {}, baseline {}",
+        "hikctl bench: {}, full stack (all self pairs in reach, two hand tasks, gaze, posture), {} Hz, {} s{}; daemon {}, baseline {}",
+        a.robot,
         a.rate,
         a.duration,
         if a.load { ", with a busy load" } else { "" },
@@ -407,7 +492,7 @@ fn summarize(
     };
     let json = serde_json::json!({
         "schema": "hik.bench.v1",
-        "rate_hz": a.rate, "duration_s": a.duration, "load": a.load, "priority": a.priority,
+        "robot": a.robot, "rate_hz": a.rate, "duration_s": a.duration, "load": a.load, "priority": a.priority,
         "baseline_wake": {"stats": bw, "buckets_ns_count": hist_json(base), "fifo": base_fifo},
         "state_to_command": {"stats": pct(lat), "buckets_ns_count": hist_json(lat)},
         "daemon": doc,

@@ -82,6 +82,12 @@ enum Command {
         /// Report directory.
         #[arg(long, default_value = "hik-bench-report")]
         out: PathBuf,
+        /// The robot: reem-like (embedded) or talos (the TALOS upper body of ../shared).
+        #[arg(long, default_value = "reem-like")]
+        robot_model: String,
+        /// The shared data directory (for talos).
+        #[arg(long, default_value = "../shared")]
+        shared: PathBuf,
     },
     /// Start hikd on the embedded default robot and the simulator, run a scripted scenario
     /// (both hands sweep around the torso and past each other while a sphere crosses the
@@ -337,8 +343,16 @@ fn main() -> ExitCode {
         Command::Tasks(t) => connect(&cli.prefix, &cli.robot).and_then(|c| tasks(&c, t)),
         Command::Obstacle(o) => connect(&cli.prefix, &cli.robot).and_then(|c| obstacle(&c, o)),
         Command::Sim(a) => sim(&cli.prefix, &cli.robot, &a),
-        Command::Bench { rate, duration, load, priority, out } => {
-            bench::run(&bench::BenchArgs { rate, duration, load, out, priority })
+        Command::Bench { rate, duration, load, priority, out, robot_model, shared } => {
+            bench::run(&bench::BenchArgs {
+                rate,
+                duration,
+                load,
+                out,
+                priority,
+                robot: robot_model,
+                shared,
+            })
         }
         Command::Demo { out, duration, no_live } => {
             use std::io::IsTerminal as _;
