@@ -7,7 +7,10 @@
 //! * `configured` — the configured distances (d_i = 0.10 m): rows only for close pairs;
 //! * `all in reach` — every self pair and 4 obstacles within influence (d_i = 10 m), so that
 //!   all 32 row slots are filled every cycle (the worst case of the default stack);
-//! * `all in reach, 100 Hz` — the same at the 2014 rate (larger steps per cycle).
+//! * `all in reach, 100 Hz` — the same at the 2014 rate (larger steps per cycle);
+//! * `two hands + gaze` — all in reach, plus a right-hand position task on the pose task's level
+//!   and a gaze task below (the stack of `hikctl bench`); `…, exact` the same with the client
+//!   levels never damped (`control.task-damping = 0`).
 //!
 //! Run: `taskset -c 1 cargo bench -p hik-daemon --bench step` (pinned, one core).
 
@@ -26,7 +29,7 @@ use nalgebra::{IsometryMatrix3, Vector3};
 
 const STEPS: usize = 20_000;
 
-fn controller(robot: &LoadedRobot, wide: bool) -> Controller {
+fn controller(robot: &LoadedRobot, wide: bool, damping: f64) -> Controller {
     let c = &robot.config.control;
     let mut model = setup::model(robot).expect("collision model");
     if wide {
@@ -45,7 +48,10 @@ fn controller(robot: &LoadedRobot, wide: bool) -> Controller {
             cc.max_rows,
         );
     }
-    Controller::new(robot, model, c.max_tasks, c.posture_reference.clone(), c.posture_gain)
+    let mut ctl =
+        Controller::new(robot, model, c.max_tasks, c.posture_reference.clone(), c.posture_gain);
+    ctl.set_task_damping(damping);
+    ctl
 }
 
 fn percentile(v: &mut [f64], f: f64) -> f64 {
@@ -53,14 +59,15 @@ fn percentile(v: &mut [f64], f: f64) -> f64 {
     v[((f * v.len() as f64) as usize).min(v.len() - 1)]
 }
 
-fn run(name: &str, wide: bool, rate: f64) {
+fn run(name: &str, wide: bool, rate: f64, extra: bool, damping: f64) {
     let mut robot =
         hik_daemon::setup::load(&ConfigSource::parse("builtin:reem-like")).expect("loads");
     robot.config.rate_hz = rate;
     robot.config.period_s = 1.0 / rate;
     let dt = robot.config.period_s;
     let nq = robot.kinematics.nq();
-    let mut cycle = Cycle::new(controller(&robot, wide), robot.config.daemon.stale_after_periods);
+    let mut cycle =
+        Cycle::new(controller(&robot, wide, damping), robot.config.daemon.stale_after_periods);
     let hand = cycle.controller().kinematics().link_id("arm_left_7_link").expect("link");
     let pose = |t: f64| {
         let (s, c) = (t * 1.5).sin_cos();
@@ -82,6 +89,37 @@ fn run(name: &str, wide: bool, rate: f64) {
         },
     };
     assert!(matches!(cycle.replace_task(0, Some(task(0.0))), Replaced::Done(None)));
+    if extra {
+        let kin = cycle.controller().kinematics();
+        let right = kin.link_id("arm_right_7_link").expect("link");
+        let head = kin.link_id("head_2_link").expect("link");
+        let t = |kind, target, gain| Task {
+            kind,
+            target,
+            gain,
+            bounds: Bounds::Equality,
+            weights: vec![],
+            feed_forward: vec![],
+        };
+        let hand = TaskKind::Position {
+            link: right,
+            point: Vector3::new(0.0, 0.0, -0.1),
+            mask: [true; 3],
+        };
+        let gaze = TaskKind::Gaze { link: head, point: Vector3::zeros(), axis: Vector3::x() };
+        let r = ClientTask {
+            level: 0,
+            active: true,
+            task: t(hand, Target::Position(Vector3::new(0.3, -0.25, 0.2)), 5.0),
+        };
+        let g = ClientTask {
+            level: 1,
+            active: true,
+            task: t(gaze, Target::Position(Vector3::new(0.8, 0.0, 0.6)), 2.0),
+        };
+        assert!(matches!(cycle.replace_task(1, Some(r)), Replaced::Done(None)));
+        assert!(matches!(cycle.replace_task(2, Some(g)), Replaced::Done(None)));
+    }
     let mut set = ObstacleSet::empty();
     set.count = 4;
     for (i, o) in set.obstacles[..4].iter_mut().enumerate() {
@@ -174,13 +212,16 @@ fn main() {
         "|{:-<24}|{:->8}|{:->8}|{:->8}|{:->9}|{:->9}|{:->7}|{:->7}|{:->6}|{:->26}|",
         "", "", "", "", "", "", "", "", "", ""
     );
-    for (name, wide, rate) in [
-        ("configured", false, 1000.0),
-        ("all in reach", true, 1000.0),
-        ("all in reach, 100 Hz", true, 100.0),
+    let eta = hik_daemon::control::DEFAULT_TASK_DAMPING;
+    for (name, wide, rate, extra, damping) in [
+        ("configured", false, 1000.0, false, eta),
+        ("all in reach", true, 1000.0, false, eta),
+        ("all in reach, 100 Hz", true, 100.0, false, eta),
+        ("two hands + gaze", true, 1000.0, true, eta),
+        ("two hands + gaze, exact", true, 1000.0, true, 0.0),
     ] {
         if filter(name) {
-            run(name, wide, rate);
+            run(name, wide, rate, extra, damping);
         }
     }
 }
