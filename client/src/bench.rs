@@ -106,22 +106,12 @@ fn robot(
     let dt = 1.0 / rate;
     let mut q = initial;
     let mut v = vec![0.0; n];
-    let mut sent = vec![0u64; 4096];
-    let mut answered = vec![false; 4096];
+    let mut sent_log = SentLog { sent: vec![0; 4096], answered: vec![false; 4096] };
     let mut seq = 0u64;
     let period = Duration::from_secs_f64(dt);
     let mut next = Instant::now();
     while !stop.load(Ordering::Relaxed) {
-        while let Some(cmd) = cmds.try_next()? {
-            let s = cmd.state_sequence as usize % sent.len();
-            if cmd.state_sequence > 0 && !answered[s] && cmd.state_sequence + 4000 > seq {
-                answered[s] = true;
-                let _ = lat.lock().unwrap().record(now_ns().saturating_sub(sent[s]).max(1));
-            }
-            if cmd.dof as usize == n {
-                v.copy_from_slice(&cmd.velocity[..n]);
-            }
-        }
+        drain(&cmds, seq, &mut sent_log, &mut v, lat)?;
         for (qi, vi) in q.iter_mut().zip(&v) {
             *qi += vi * dt;
         }
@@ -131,9 +121,9 @@ fn robot(
         s.dof = n as u32;
         s.stamp_ns = now_ns();
         s.position[..n].copy_from_slice(&q);
-        let slot = seq as usize % sent.len();
-        sent[slot] = s.stamp_ns;
-        answered[slot] = false;
+        let slot = seq as usize % sent_log.sent.len();
+        sent_log.sent[slot] = s.stamp_ns;
+        sent_log.answered[slot] = false;
         state.send(&s)?;
         next += period;
         // Until the next period: poll for the answer every 50 µs (so that the measured latency
@@ -144,19 +134,38 @@ fn robot(
                 next = next.max(now - period);
                 break;
             }
-            while let Some(cmd) = cmds.try_next()? {
-                let s = cmd.state_sequence as usize % sent.len();
-                if cmd.state_sequence > 0 && !answered[s] && cmd.state_sequence + 4000 > seq {
-                    answered[s] = true;
-                    let _ = lat.lock().unwrap().record(now_ns().saturating_sub(sent[s]).max(1));
-                }
-                if cmd.dof as usize == n {
-                    v.copy_from_slice(&cmd.velocity[..n]);
-                }
-            }
+            drain(&cmds, seq, &mut sent_log, &mut v, lat)?;
             std::thread::sleep(
                 Duration::from_micros(50).min(next.saturating_duration_since(Instant::now())),
             );
+        }
+    }
+    Ok(())
+}
+
+/// Publication times of the last 4096 states, and whether each was answered yet.
+struct SentLog {
+    sent: Vec<u64>,
+    answered: Vec<bool>,
+}
+
+/// Take every command that arrived: record the latency of the first one answering each state,
+/// keep the newest velocities.
+fn drain(
+    cmds: &hik_client::CommandSubscriber,
+    seq: u64,
+    log: &mut SentLog,
+    v: &mut [f64],
+    lat: &Mutex<Histogram<u64>>,
+) -> Result<(), ClientError> {
+    while let Some(cmd) = cmds.try_next()? {
+        let s = cmd.state_sequence as usize % log.sent.len();
+        if cmd.state_sequence > 0 && !log.answered[s] && cmd.state_sequence + 4000 > seq {
+            log.answered[s] = true;
+            let _ = lat.lock().unwrap().record(now_ns().saturating_sub(log.sent[s]).max(1));
+        }
+        if cmd.dof as usize == v.len() {
+            v.copy_from_slice(&cmd.velocity[..v.len()]);
         }
     }
     Ok(())
