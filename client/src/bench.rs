@@ -495,6 +495,19 @@ fn summarize(
         doc["cycle_allocations"],
         doc["connection_allocations"]
     );
+    let it = &doc["solver_iterations"];
+    if let Some(by) = it["cycles_by_count"].as_array() {
+        let counts: Vec<u64> = by.iter().map(|v| v.as_u64().unwrap_or(0)).collect();
+        let total: u64 = counts.iter().sum();
+        let over = |k: usize| counts.iter().skip(k + 1).sum::<u64>() as f64 / total.max(1) as f64;
+        let _ = writeln!(
+            o,
+            "solver iterations per cycle: mean {:.2}, cycles with more than 1: {:.1} %, more than 4: {:.2} %",
+            it["mean"].as_f64().unwrap_or(0.0),
+            100.0 * over(1),
+            100.0 * over(4)
+        );
+    }
     std::fs::write(a.out.join("summary.txt"), &o).map_err(|e| err(e.to_string()))?;
     let hist_json = |h: &Histogram<u64>| -> Vec<[u64; 2]> {
         h.iter_recorded().map(|v| [v.value_iterated_to(), v.count_at_value()]).collect()

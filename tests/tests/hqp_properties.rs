@@ -329,3 +329,70 @@ fn the_identity_posture_fast_path_equals_the_generic_factorisation() {
         assert!(dx <= 1e-8 * xn, "case {case} (w {w}, η {eta}): fast path differs by {dx:e}");
     }
 }
+
+/// Random hierarchies with a damped level above the last (as the controller damps a client
+/// level it cannot meet), closed by an identity posture. Damping one level must not touch the
+/// levels above it: their costs equal those of the undamped solve, cold and warm. Before the
+/// fix this failed at case 18 (level 0 cost 0.77 instead of 0): a damped level's multipliers
+/// come from its residual while its damping pulls a freed coordinate towards zero, so a
+/// removal could point the step out of the removed row's interval, and the anti-cycling skip
+/// let the step go there. The solver now undoes such a removal.
+///
+/// The damping of a level's own coordinates still depends on the active set above it, so the
+/// search can circle through positive steps until the anti-cycling cap ends it: 308 rows in
+/// 299 820 damped solves of the 200 000-case run (0.10 %), none in the default 2000 cases.
+/// The bound asserted is 1 % of the solves.
+#[test]
+fn a_damped_level_leaves_the_levels_above_alone() {
+    let cap = Capacity { vars: 10, levels: 5, rows: 34 };
+    let mut damped = Hqp::new(cap, Settings::default()).expect("capacity");
+    let mut exact = Hqp::new(cap, Settings::exact()).expect("capacity");
+    let (mut capped, mut reverts, mut solves) = (0usize, 0usize, 0usize);
+    let first: usize =
+        std::env::var("HIK_PROPTEST_FIRST").ok().and_then(|v| v.parse().ok()).unwrap_or(0);
+    for case in first..first + case_count() {
+        let mut r = SplitMix64::new(0x5EED_0004 ^ (case as u64).wrapping_mul(0x9E37_79B9));
+        let mut p = random_problem(&mut r);
+        if p.shape.len() < 2 {
+            continue;
+        }
+        for i in 0..p.n {
+            let mut a = vec![0.0; p.n];
+            a[i] = 1.0;
+            let e = r.uniform(-1.0, 1.0);
+            p.a.push(a);
+            p.lo.push(e);
+            p.hi.push(e);
+        }
+        p.shape.push(p.n);
+        let k = 1 + (r.u() * (p.shape.len() - 2) as f64) as usize;
+        let eta = r.uniform(0.01, 0.5);
+        load(&mut exact, &p);
+        exact.reset_active_set();
+        assert_eq!(exact.solve(), SolveStatus::Optimal, "case {case}: exact");
+        load(&mut damped, &p);
+        damped.clear_damping();
+        damped.set_damping(k, eta);
+        damped.reset_active_set();
+        for pass in ["cold", "warm"] {
+            assert_eq!(damped.solve(), SolveStatus::Optimal, "case {case}: damped {pass}");
+            solves += 1;
+            capped += damped.capped();
+            reverts += damped.reverts();
+            let (ce, cd) = (costs(&p, exact.x()), costs(&p, damped.x()));
+            let xn = 1.0 + exact.x().iter().map(|v| v * v).sum::<f64>().sqrt();
+            for i in 0..k {
+                let (a, b) = (ce[i].sqrt(), cd[i].sqrt());
+                assert!(
+                    (a - b).abs() <= 1e-8 * xn,
+                    "case {case} ({pass}, level {k} damped, η {eta}): level {i} cost {b:e}, exact {a:e}"
+                );
+            }
+        }
+    }
+    eprintln!("{solves} damped solves: {reverts} removals undone, {capped} rows at the cap");
+    assert!(
+        capped * 100 <= solves,
+        "{capped} rows reached the anti-cycling cap in {solves} damped solves"
+    );
+}

@@ -138,7 +138,13 @@ pub struct CycleReport {
     pub histograms: [Latency; 7],
     /// The last status message (with the final counters).
     pub status: Box<Status>,
+    /// Solver iterations per solving cycle: `iterations[i]` cycles took i iterations (the
+    /// last entry counts every cycle that took more).
+    pub iterations: [u64; ITERATION_BINS],
 }
+
+/// Bins of [`CycleReport::iterations`].
+pub const ITERATION_BINS: usize = 33;
 
 /// The thread body: set up, report through `started`, loop until `shared.stop`; the
 /// histograms come back at the end (None if it never started).
@@ -164,6 +170,7 @@ pub fn run(mut s: CycleSetup, started: std::sync::mpsc::Sender<Startup>) -> Opti
         *st = h.stats();
     }
     hist = std::array::from_fn(|_| Latency::new());
+    let mut iterations = [0u64; ITERATION_BINS];
     let mut runtime = s.runtime;
     match system::set_fifo(s.priority) {
         Ok(bits) => runtime |= bits,
@@ -336,6 +343,8 @@ pub fn run(mut s: CycleSetup, started: std::sync::mpsc::Sender<Startup>) -> Opti
             hist[3].record(t.collision_ns);
             hist[4].record(t.tasks_ns);
             hist[5].record(t.solve_ns);
+            let it = s.cycle.controller().solver().iterations().min(ITERATION_BINS - 1);
+            iterations[it] += 1;
             let step = t_stepped.saturating_sub(t_step);
             hist[6].record(compute.saturating_sub(step));
         }
@@ -364,7 +373,7 @@ pub fn run(mut s: CycleSetup, started: std::sync::mpsc::Sender<Startup>) -> Opti
     for (k, st) in status.stages.iter_mut().enumerate() {
         *st = hist[2 + k].stats();
     }
-    Some(CycleReport { histograms: hist, status })
+    Some(CycleReport { histograms: hist, status, iterations })
 }
 
 /// Which allocations of the cycle are iceoryx2 connecting or disconnecting a peer.

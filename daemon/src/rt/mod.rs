@@ -328,6 +328,8 @@ fn write_report(path: &std::path::Path, r: &cycle::CycleReport, rate: f64) -> st
         hist.insert(name.to_owned(), json!({"stats": stats(&h.stats()), "buckets_ns_count": b}));
     }
     let s = &r.status;
+    let solves: u64 = r.iterations.iter().sum();
+    let total: u64 = r.iterations.iter().enumerate().map(|(i, c)| i as u64 * c).sum();
     let doc = json!({
         "schema": "hik.run-report.v1",
         "rate_hz": rate,
@@ -341,6 +343,11 @@ fn write_report(path: &std::path::Path, r: &cycle::CycleReport, rate: f64) -> st
         "connection_allocations": s.connection_allocations,
         "runtime_bits": s.runtime,
         "histograms": hist,
+        "solver_iterations": {
+            "mean": if solves > 0 { total as f64 / solves as f64 } else { 0.0 },
+            "cycles_by_count": r.iterations.to_vec(),
+            "last_bin_is_at_least": cycle::ITERATION_BINS - 1,
+        },
     });
     std::fs::write(path, serde_json::to_string_pretty(&doc).unwrap_or_default())
 }

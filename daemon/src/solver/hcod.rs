@@ -8,6 +8,11 @@ const NONE: u32 = u32::MAX;
 /// level); this bound ends that in a few iterations.
 const MAX_REMOVALS: u8 = 3;
 
+/// A row whose removal for a damped objective was undone (see [`Hqp::solve`]) is not offered
+/// to a damped objective again for this many following solves; then it is tried again, so that
+/// a removal that has become right is at most this many solves late.
+const HOLD_SOLVES: u8 = 4;
+
 /// Largest problem a solver instance accepts; everything is allocated for it in [`Hqp::new`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Capacity {
@@ -160,6 +165,9 @@ pub struct Hqp {
     /// Removals of each row for objective `removal_stage` in the current solve (anti-cycling).
     removals: Vec<u8>,
     removal_stage: Vec<u16>,
+    /// Solves for which a row whose removal was undone is not offered to a damped objective
+    /// again (counts down by one per solve).
+    hold: Vec<u8>,
     target: Vec<f64>,
     row_norm: Vec<f64>,
     warm_valid: bool,
@@ -226,7 +234,11 @@ pub struct Hqp {
     changes: usize,
     decompositions: usize,
     status: SolveStatus,
-    last_removed: Option<usize>,
+    last_removed: Option<(usize, RowState)>,
+    /// Removals undone in the last solve (see `solve`).
+    reverts: usize,
+    /// Rows that reached the removal cap in the last solve.
+    capped: usize,
 }
 
 impl Hqp {
@@ -252,6 +264,7 @@ impl Hqp {
             frozen: vec![false; nr],
             removals: vec![0; nr],
             removal_stage: vec![u16::MAX; nr],
+            hold: vec![0; nr],
             target: vec![0.0; nr],
             row_norm: vec![0.0; nr],
             warm_valid: false,
@@ -301,6 +314,8 @@ impl Hqp {
             decompositions: 0,
             status: SolveStatus::Optimal,
             last_removed: None,
+            reverts: 0,
+            capped: 0,
         })
     }
 
@@ -377,6 +392,7 @@ impl Hqp {
     /// Forget the active set: the next solve starts cold (equalities only).
     pub fn reset_active_set(&mut self) {
         self.warm_valid = false;
+        self.hold.fill(0);
     }
 
     /// The solution of the last solve.
@@ -407,6 +423,19 @@ impl Hqp {
     /// Active-set changes of the last solve applied as updates (no fresh decomposition).
     pub fn updates(&self) -> usize {
         self.updates
+    }
+
+    /// Removals the last solve undid because the step drove the removed row out of its
+    /// interval (see [`Hqp::solve`]; a damped level's multipliers can point that way).
+    pub fn reverts(&self) -> usize {
+        self.reverts
+    }
+
+    /// Rows the last solve removed as often as the anti-cycling cap allows (3 times) for one
+    /// objective, after which they
+    /// stay: the bound at work, each one a search that went round in a circle.
+    pub fn capped(&self) -> usize {
+        self.capped
     }
 
     /// Decompose afresh after every active-set change instead of updating (tests compare the
@@ -503,6 +532,8 @@ impl Hqp {
         self.decompositions = 0;
         self.updates = 0;
         self.last_removed = None;
+        self.reverts = 0;
+        self.capped = 0;
         // Validate the input.
         let s = self.cap.vars;
         let mut ok = true;
@@ -533,6 +564,10 @@ impl Hqp {
             self.frozen[j] = false;
             self.removals[j] = 0;
             self.removal_stage[j] = u16::MAX;
+            if !self.warm_valid {
+                self.hold[j] = 0;
+            }
+            self.hold[j] = self.hold[j].saturating_sub(1);
             if self.lo[j] == self.hi[j] {
                 self.state[j] = RowState::Equality;
                 self.target[j] = self.lo[j];
@@ -584,6 +619,24 @@ impl Hqp {
             for i in 0..n {
                 self.dir[i] = self.xp[i] - self.x[i];
             }
+            if let Some((j, side)) = self.last_removed
+                && self.state[j] == RowState::Inactive
+                && self.leaves_interval(j, side)
+            {
+                // The row just removed (its multiplier said the objective gains by moving it
+                // into its interval) is driven out of it by the step instead: the sign came
+                // from an objective the step does not follow, a damped level's (its damping
+                // pulls the freed coordinate towards zero, across the bound). Undo the removal
+                // and keep the row for the rest of this solve rather than cycle.
+                self.activate(j, side);
+                self.frozen[j] = true;
+                self.last_removed = None;
+                self.reverts += 1;
+                // The next solves (warm-started from nearly the same problem) would undo the
+                // same removal again: not offered to a damped objective for a few of them.
+                self.hold[j] = HOLD_SOLVES + 1;
+                continue;
+            }
             if let Some((j, side, tau)) = self.blocking_row() {
                 for i in 0..n {
                     self.x[i] += tau * self.dir[i];
@@ -603,6 +656,7 @@ impl Hqp {
                     // A row whose value went through its whole interval is violated on the
                     // other side: it changes side instead of leaving the active set.
                     let v = self.dot_row(j, &self.x);
+                    let before = self.state[j];
                     self.state[j] = match self.state[j] {
                         RowState::Upper if v < self.lo[j] - self.tol_bound(j, self.lo[j]) => {
                             RowState::Lower
@@ -619,11 +673,19 @@ impl Hqp {
                     } else {
                         self.pending = self.pending.then(Pending::One(j, false));
                     }
-                    self.last_removed = Some(j);
+                    self.last_removed = Some((j, before));
                     if self.removal_stage[j] != k as u16 {
                         (self.removal_stage[j], self.removals[j]) = (k as u16, 0);
                     }
                     self.removals[j] = self.removals[j].saturating_add(1);
+                    if self.removals[j] == MAX_REMOVALS {
+                        self.capped += 1;
+                        if k < self.p && self.damping_of(k) > 0.0 {
+                            // A damped objective circled through this row: the next solves
+                            // would circle the same way.
+                            self.hold[j] = HOLD_SOLVES + 1;
+                        }
+                    }
                     self.changes += 1;
                     removed = true;
                     break;
@@ -657,6 +719,17 @@ impl Hqp {
         self.state[j] = side;
         self.target[j] = if side == RowState::Lower { self.lo[j] } else { self.hi[j] };
         self.changes += 1;
+    }
+
+    /// Whether the full step x → x⁺ ends beyond the bound of `side` of row j (past its
+    /// tolerance band).
+    fn leaves_interval(&self, j: usize, side: RowState) -> bool {
+        let end = self.dot_row(j, &self.x) + self.dot_row(j, &self.dir);
+        match side {
+            RowState::Lower => end < self.lo[j] - self.tol_bound(j, self.lo[j]),
+            RowState::Upper => end > self.hi[j] + self.tol_bound(j, self.hi[j]),
+            _ => false,
+        }
     }
 
     /// First inactive row (smallest step, then smallest index) that the step x → x⁺ drives
@@ -696,7 +769,7 @@ impl Hqp {
                 continue;
             }
             let tau = ((bound - v) / delta).clamp(0.0, 1.0);
-            if self.last_removed == Some(j) && tau <= 1e-12 {
+            if self.last_removed.is_some_and(|(r, _)| r == j) && tau <= 1e-12 {
                 continue; // anti-cycling: no immediate re-adding of a just-removed row
             }
             if best.is_none_or(|(_, _, t)| tau < t) {
@@ -1375,9 +1448,10 @@ impl Hqp {
                 best = Some((j, score));
             }
         };
+        let damped = k < self.p && self.damping_of(k) > 0.0;
         for t in 0..self.lstart[k.min(self.p)] {
             let j = self.arow[t];
-            if self.frozen[j] || self.removal_capped(j, k) {
+            if self.frozen[j] || self.removal_capped(j, k) || (damped && self.hold[j] > 0) {
                 continue;
             }
             let l = self.lam[t] * self.row_norm[j];
