@@ -5,6 +5,7 @@ docs/benchmarks/BENCHMARKS.md.in with the results (tables, target verdicts, late
     python3 scripts/benchmarks.py                 # everything (about 15 minutes)
     python3 scripts/benchmarks.py --duration 20   # shorter daemon-in-the-loop runs
     python3 scripts/benchmarks.py --render-only   # re-render from the last raw outputs
+    python3 scripts/benchmarks.py --only solver,step   # rerun some parts, re-render all
 
 Raw outputs go to target/benchmarks/ (one file per benchmark, plus the `hikctl bench` reports in
 target/bench/<case>/); the latency histograms are copied to docs/benchmarks/. The solver
@@ -96,10 +97,15 @@ def run_all(a):
     os.makedirs(RAW, exist_ok=True)
     s0 = steal_jiffies()
     sh(["cargo", "build", "--release", "-q", "--bins"])
+    want = (lambda name: name in a.only) if a.only else (lambda name: True)
     for name, cmd, pin in BENCHES:
+        if not want(name):
+            continue
         full = (["taskset", "-c", "1"] if pin and (os.cpu_count() or 1) > 1 else []) + cmd
         sh(full, out=os.path.join(RAW, name + ".txt"), stderr=subprocess.DEVNULL)
     for case, args, _ in DAEMON_CASES:
+        if not want("daemon") and not want(case):
+            continue
         if case.startswith("talos") and not os.path.isdir(os.path.join(SHARED, "robots")):
             print(f"SKIPPED the {case} case: {SHARED} is absent")
             continue
@@ -107,7 +113,9 @@ def run_all(a):
             "--out", os.path.join(ROOT, "target", "bench", case)] + args,
            out=os.path.join(RAW, f"daemon-{case}.txt"), stderr=subprocess.DEVNULL)
     daqp_out = os.path.join(RAW, "daqp.txt")
-    if a.skip_daqp or not os.path.isdir(os.path.join(SHARED, "vectors", "anchor")):
+    if not want("daqp"):
+        pass
+    elif a.skip_daqp or not os.path.isdir(os.path.join(SHARED, "vectors", "anchor")):
         print("SKIPPED the DAQP comparison")
         open(daqp_out, "w").close()
     else:
@@ -119,6 +127,12 @@ def run_all(a):
         sh([py, os.path.join(ROOT, "scripts", "compare_daqp.py"), "--shared", SHARED], out=daqp_out)
     s1 = steal_jiffies()
     m = machine()
+    old = os.path.join(RAW, "machine.json")
+    if a.only and os.path.exists(old):
+        with open(old) as f:
+            prev = json.load(f)
+        m["partial"] = f"{', '.join(sorted(a.only))} rerun at {m['date']}; the rest from {prev['date']}"
+        m["date"] = prev["date"]
     m["steal_pct"] = 100.0 * (s1[0] - s0[0]) / max(1, s1[1] - s0[1])
     m["duration_s"] = a.duration
     with open(os.path.join(RAW, "machine.json"), "w") as f:
@@ -317,7 +331,7 @@ def render(a):
         "SCHED_FIFO 80, memory locked, not pinned |",
         f"| code | `{m['commit']}`{' (with uncommitted changes)' if m['dirty'] else ''} |",
         f"| generated | {m['date']}, `python3 scripts/benchmarks.py --duration {m['duration_s']}` |",
-    ])
+    ] + ([f"| partial rerun | {m['partial']} |"] if m.get("partial") else []))
     subs = {
         "environment": env,
         "targets": "\n".join(t),
@@ -363,6 +377,9 @@ def main():
     ap.add_argument("--duration", type=int, default=60, help="seconds per daemon-in-the-loop case")
     ap.add_argument("--render-only", action="store_true", help="re-render from target/benchmarks/")
     ap.add_argument("--skip-daqp", action="store_true", help="leave out the DAQP comparison")
+    ap.add_argument("--only", type=lambda v: set(v.split(",")), default=None,
+                    help="comma-separated parts to rerun: kinematics, solver, collision, step, "
+                         "control, daemon (or one case: 1khz, 1khz-load, 100hz, talos-1khz), daqp")
     a = ap.parse_args()
     if not a.render_only:
         run_all(a)
