@@ -271,7 +271,11 @@ impl Connection {
     }
 
     /// A task client with owner token `owner` (non-zero; the same token owns the same
-    /// tasks across reconnections).
+    /// tasks across reconnections). While it lives it holds an owner node (named by
+    /// [`hik_shm_types::owner_node_name`]); when that is gone — the client dropped, its process
+    /// exited or was killed — for the daemon's `daemon.client-timeout-s`, the daemon pops the
+    /// tasks it pushed (unless `daemon.client-tasks = "keep"`). See [`Connection::tasks_detached`]
+    /// for tasks that outlive their client.
     ///
     /// ```no_run
     /// use hik_client::{ClientError, Task, shm::ResultCode};
@@ -291,6 +295,26 @@ impl Connection {
     /// # Errors
     /// [`ClientError`].
     pub fn tasks(&self, owner: u64) -> Result<TaskClient, ClientError> {
+        let name = hik_shm_types::owner_node_name(&self.prefix, &self.robot, owner);
+        let n = NodeName::new(&name).map_err(|_| ClientError::BadName(name.clone()))?;
+        let node = NodeBuilder::new()
+            .config(&self.cfg)
+            .name(&n)
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<Ipc>()
+            .map_err(|e| ice("creating node", &name, e))?;
+        let mut t = self.tasks_detached(owner)?;
+        t.owner_node = Some(node);
+        Ok(t)
+    }
+
+    /// A task client whose tasks outlive it: no owner node, so the daemon never pops its tasks
+    /// when the process is gone (what `hikctl tasks push` uses). Its tasks live until popped,
+    /// by it (the same owner token) or by an administrator.
+    ///
+    /// # Errors
+    /// [`ClientError`].
+    pub fn tasks_detached(&self, owner: u64) -> Result<TaskClient, ClientError> {
         use iceoryx2::service::builder::request_response::RequestResponseOpenError as E;
         let (s, n) = self.name(Channel::Tasks)?;
         let factory = self
@@ -311,7 +335,13 @@ impl Connection {
             })?;
         let client =
             factory.client_builder().create().map_err(|e| ice("creating client", &s, e))?;
-        Ok(TaskClient { client, owner, service: s, timeout: Duration::from_secs(2) })
+        Ok(TaskClient {
+            client,
+            owner,
+            service: s,
+            timeout: Duration::from_secs(2),
+            owner_node: None,
+        })
     }
 }
 
@@ -402,6 +432,8 @@ pub struct TaskClient {
     owner: u64,
     service: String,
     timeout: Duration,
+    /// Held while the client lives: the daemon pops the owner's tasks when it is gone.
+    owner_node: Option<Node<Ipc>>,
 }
 
 impl TaskClient {

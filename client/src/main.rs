@@ -54,8 +54,13 @@ enum Command {
         count: Option<u64>,
     },
     /// Push, update, pop and list tasks.
-    #[command(subcommand)]
-    Tasks(TasksCommand),
+    Tasks {
+        /// The owner token of the requests (any non-zero number; default: hikctl's own).
+        #[arg(long, global = true, default_value_t = HIKCTL_OWNER)]
+        owner: u64,
+        #[command(subcommand)]
+        cmd: TasksCommand,
+    },
     /// Add, move and remove obstacles.
     #[command(subcommand)]
     Obstacle(ObstacleCommand),
@@ -184,6 +189,10 @@ struct PushArgs {
     /// Push it inactive.
     #[arg(long)]
     inactive: bool,
+    /// Keep the task only while this command runs: it holds an owner node until interrupted,
+    /// and the daemon pops the task once the command is gone (`daemon.client-timeout-s`).
+    #[arg(long)]
+    hold: bool,
 }
 
 #[derive(Debug, Args)]
@@ -340,7 +349,9 @@ fn main() -> ExitCode {
                 std::thread::sleep(Duration::from_millis(interval_ms));
             }
         }),
-        Command::Tasks(t) => connect(&cli.prefix, &cli.robot).and_then(|c| tasks(&c, t)),
+        Command::Tasks { owner, cmd } => {
+            connect(&cli.prefix, &cli.robot).and_then(|c| tasks(&c, owner, cmd))
+        }
         Command::Obstacle(o) => connect(&cli.prefix, &cli.robot).and_then(|c| obstacle(&c, o)),
         Command::Sim(a) => sim(&cli.prefix, &cli.robot, &a),
         Command::Bench { rate, duration, load, priority, out, robot_model, shared } => {
@@ -373,8 +384,11 @@ fn connect(prefix: &str, robot: &str) -> Result<Connection, ClientError> {
     Connection::open(prefix, robot)
 }
 
-fn tasks(c: &Connection, cmd: TasksCommand) -> Result<(), ClientError> {
-    let t = c.tasks(HIKCTL_OWNER)?;
+fn tasks(c: &Connection, owner: u64, cmd: TasksCommand) -> Result<(), ClientError> {
+    // One-shot commands: the tasks outlive this process (popped by `hikctl tasks pop`), except
+    // with `push --hold`, whose task lives as long as the command.
+    let hold = matches!(&cmd, TasksCommand::Push(a) if a.hold);
+    let t = if hold { c.tasks(owner)? } else { c.tasks_detached(owner)? };
     match cmd {
         TasksCommand::List => {
             let r = t.list()?;
@@ -449,6 +463,13 @@ fn tasks(c: &Connection, cmd: TasksCommand) -> Result<(), ClientError> {
                 b.gain(a.gain).level(a.level).build().map_err(|e| refused_local(&e.to_string()))?;
             let id = t.push(&spec)?;
             println!("{id}");
+            if a.hold {
+                use std::io::Write as _;
+                let _ = std::io::stdout().flush();
+                loop {
+                    std::thread::sleep(Duration::from_secs(3600));
+                }
+            }
         }
         TasksCommand::Update(a) => {
             let mut spec = shm::TaskSpec::zeroed();

@@ -11,7 +11,15 @@
 //! stale-after-periods = 2     # hold (zero velocity) when the newest joint state is older
 //! status-rate-hz = 50.0       # status messages per second (≤ the control rate)
 //! warm-up-cycles = 200        # solves run before going real-time
+//! admins = [1, 2]             # owner tokens that may update and pop any client's task
+//! client-tasks = "remove"     # tasks of a client whose process is gone: "remove" or "keep"
+//! client-timeout-s = 0.5      # how long a client may be gone before its tasks are removed
 //! ```
+//!
+//! A client of the library (`TaskClient`) holds an owner node while it lives; when that node is
+//! gone (the process exited or was killed) for `client-timeout-s`, the daemon pops the client's
+//! tasks (`client-tasks = "remove"`, the default). Requests from a client without an owner node
+//! (`hikctl tasks push`, a detached `TaskClient`) make tasks that live until popped.
 
 use serde::Deserialize;
 
@@ -36,6 +44,22 @@ pub struct DaemonSection {
     pub status_rate_hz: f64,
     /// Warm-up solves before going real-time. Default 200.
     pub warm_up_cycles: u32,
+    /// Owner tokens allowed to update and pop any client's task. Default none.
+    pub admins: Vec<u64>,
+    /// What happens to the tasks of a client that is gone. Default remove.
+    pub client_tasks: ClientTasks,
+    /// Seconds a client may be gone before its tasks are removed. Default 0.5.
+    pub client_timeout_s: f64,
+}
+
+/// `daemon.client-tasks`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ClientTasks {
+    /// Pop them after `client-timeout-s`.
+    Remove,
+    /// Keep them (an administrator can pop them).
+    Keep,
 }
 
 impl Default for DaemonSection {
@@ -49,6 +73,9 @@ impl Default for DaemonSection {
             stale_after_periods: 2,
             status_rate_hz: 50.0,
             warm_up_cycles: 200,
+            admins: Vec::new(),
+            client_tasks: ClientTasks::Remove,
+            client_timeout_s: 0.5,
         }
     }
 }
@@ -72,6 +99,10 @@ pub struct ResolvedDaemon {
     pub status_every: u32,
     /// Warm-up solves.
     pub warm_up_cycles: u32,
+    /// Administrator owner tokens.
+    pub admins: Vec<u64>,
+    /// The tasks of a client gone for this long are popped \[s\]; `None`: kept.
+    pub client_timeout: Option<std::time::Duration>,
 }
 
 /// A name usable in an iceoryx2 service name: 1–48 characters of `[A-Za-z0-9_.-]`.

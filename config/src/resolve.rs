@@ -718,6 +718,21 @@ fn resolve_daemon(
     } else {
         1
     };
+    if let Some(&a) = d.admins.iter().find(|&&a| a == 0) {
+        s.push(
+            "daemon.admins",
+            K::OutOfRange { value: a as f64, expected: "non-zero owner tokens".into() },
+        );
+    }
+    let timeout_ok = d.client_timeout_s.is_finite() && (0.0..=3600.0).contains(&d.client_timeout_s);
+    if !timeout_ok {
+        s.push(
+            "daemon.client-timeout-s",
+            K::OutOfRange { value: d.client_timeout_s, expected: "0 to 3600 s".into() },
+        );
+    }
+    let client_timeout = (timeout_ok && d.client_tasks == crate::daemon::ClientTasks::Remove)
+        .then(|| std::time::Duration::from_secs_f64(d.client_timeout_s));
     crate::daemon::ResolvedDaemon {
         name,
         service_prefix: d.service_prefix.clone(),
@@ -727,5 +742,7 @@ fn resolve_daemon(
         stale_after_periods: d.stale_after_periods,
         status_every: every,
         warm_up_cycles: d.warm_up_cycles,
+        admins: d.admins.clone(),
+        client_timeout,
     }
 }

@@ -38,7 +38,7 @@ pub const FLOATING_BASE_DOF: usize = 6;
 pub const MAX_VELOCITY_DOF: usize = MAX_DOF + FLOATING_BASE_DOF;
 
 /// Protocol version: the `/vN` suffix of every type name. Bump on any layout change.
-pub const PROTOCOL: u32 = 1;
+pub const PROTOCOL: u32 = 2;
 
 /// Largest number of client task slots (`control.max-tasks` is at most this).
 pub const MAX_TASKS: usize = 64;
@@ -98,6 +98,22 @@ pub fn service_name(prefix: &str, robot: &str, channel: Channel) -> String {
 /// Default service prefix.
 pub const DEFAULT_PREFIX: &str = "hik";
 
+/// Name of the iceoryx2 node a task client holds while it lives, for the daemon's liveness
+/// check (`daemon.client-tasks`): `hik-owner/<prefix>/<robot>/<owner, 16 hex digits>`.
+pub fn owner_node_name(prefix: &str, robot: &str, owner: u64) -> String {
+    format!("hik-owner/{prefix}/{robot}/{owner:016x}")
+}
+
+/// The owner token of an [`owner_node_name`] for `prefix` and `robot`, if `name` is one.
+pub fn owner_of_node(name: &str, prefix: &str, robot: &str) -> Option<u64> {
+    let rest = name.strip_prefix("hik-owner/")?.strip_prefix(prefix)?.strip_prefix('/')?;
+    let hex = rest.strip_prefix(robot)?.strip_prefix('/')?;
+    if hex.len() != 16 {
+        return None;
+    }
+    u64::from_str_radix(hex, 16).ok()
+}
+
 /// Copy `s` into a NUL-padded name field; `None` if it does not fit (or has a NUL).
 pub fn encode_name(s: &str) -> Option<[u8; NAME_LEN]> {
     let b = s.as_bytes();
@@ -124,7 +140,7 @@ pub const STATE_HAS_BASE_POSE: u32 = 1;
 /// `hik/<robot>/joint_state`: the robot's measured joint positions, from its driver.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("hik.JointState/v1")]
+#[type_name("hik.JointState/v2")]
 pub struct JointState {
     /// Sender's time of measurement \[ns, CLOCK_MONOTONIC\] (informative: staleness is judged
     /// by the daemon's own reception time).
@@ -184,7 +200,7 @@ pub const CMD_NOT_OK: u32 = CMD_HOLD | CMD_STALE_INPUT | CMD_INVALID_INPUT;
 /// `hik/<robot>/command`: the joint velocity command of one cycle.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("hik.Command/v1")]
+#[type_name("hik.Command/v2")]
 pub struct Command {
     /// Daemon time at the start of the cycle \[ns, CLOCK_MONOTONIC\].
     pub stamp_ns: u64,
@@ -318,7 +334,7 @@ pub const TASK_FEED_FORWARD: u32 = 1 << 2;
 /// What a task is: kind, frame, target, rows.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("hik.TaskSpec/v1")]
+#[type_name("hik.TaskSpec/v2")]
 pub struct TaskSpec {
     /// [`TaskKindCode`].
     pub kind: u32,
@@ -400,7 +416,7 @@ impl TaskSpec {
 /// `hik/<robot>/tasks` request.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("hik.TaskRequest/v1")]
+#[type_name("hik.TaskRequest/v2")]
 pub struct TaskRequest {
     /// [`TaskOp`].
     pub op: u32,
@@ -515,7 +531,7 @@ impl ResultCode {
 /// One entry of a task list.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("hik.TaskInfo/v1")]
+#[type_name("hik.TaskInfo/v2")]
 pub struct TaskInfo {
     /// Task id.
     pub id: u32,
@@ -542,7 +558,7 @@ impl TaskInfo {
 /// `hik/<robot>/tasks` response.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("hik.TaskResponse/v1")]
+#[type_name("hik.TaskResponse/v2")]
 pub struct TaskResponse {
     /// [`ResultCode`].
     pub code: u32,
@@ -599,7 +615,7 @@ impl ShapeCode {
 /// One obstacle of an [`ObstacleSet`].
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("hik.Obstacle/v1")]
+#[type_name("hik.Obstacle/v2")]
 pub struct ObstacleMsg {
     /// The publisher's id of this obstacle: a later message with the same id replaces it.
     pub id: u32,
@@ -636,7 +652,7 @@ impl ObstacleMsg {
 /// `hik/<robot>/obstacles`: obstacles to add or refresh (by id), each with a time to live.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("hik.ObstacleSet/v1")]
+#[type_name("hik.ObstacleSet/v2")]
 pub struct ObstacleSet {
     /// Sender's time \[ns, CLOCK_MONOTONIC\] (informative).
     pub stamp_ns: u64,
@@ -661,7 +677,7 @@ impl ObstacleSet {
 /// Per-task part of [`Status`].
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("hik.TaskState/v1")]
+#[type_name("hik.TaskState/v2")]
 pub struct TaskState {
     /// Task id.
     pub id: u32,
@@ -686,7 +702,7 @@ impl TaskState {
 /// Timing statistics of one quantity since start \[ns\].
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("hik.TimeStats/v1")]
+#[type_name("hik.TimeStats/v2")]
 pub struct TimeStats {
     /// Median.
     pub p50_ns: u64,
@@ -720,7 +736,7 @@ pub const RT_COMMANDING: u32 = 1 << 3;
 /// `hik/<robot>/status`, published at `daemon.status-rate-hz`.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("hik.Status/v1")]
+#[type_name("hik.Status/v2")]
 pub struct Status {
     /// Daemon time \[ns, CLOCK_MONOTONIC\].
     pub stamp_ns: u64,
@@ -756,6 +772,8 @@ pub struct Status {
     pub invalid_obstacles: u64,
     /// Task requests answered with an error.
     pub rejected_requests: u64,
+    /// Tasks popped because their client was gone (`daemon.client-tasks`).
+    pub expired_tasks: u64,
     /// Cycles where the solver did not certify optimality.
     pub solver_fallbacks: u64,
     /// Heap allocations made by the cycle thread since it went real-time outside iceoryx2's
@@ -799,6 +817,7 @@ impl Status {
             invalid_states: 0,
             invalid_obstacles: 0,
             rejected_requests: 0,
+            expired_tasks: 0,
             solver_fallbacks: 0,
             cycle_allocations: 0,
             connection_allocations: 0,
@@ -911,6 +930,7 @@ pub fn layout_json() -> String {
             invalid_states,
             invalid_obstacles,
             rejected_requests,
+            expired_tasks,
             solver_fallbacks,
             cycle_allocations,
             connection_allocations,

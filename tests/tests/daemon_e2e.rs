@@ -737,3 +737,236 @@ fn the_2014_rate_of_100_hz_works_and_sigint_stops_it() {
     let (st, err) = daemon.terminate_signalled();
     assert!(st.success(), "hikd exit on SIGINT {st}: {err}");
 }
+
+// ---------------------------------------------------------------------------------------------
+// Faults (issue 8): processes killed with SIGKILL around a running daemon.
+
+/// `hikctl --prefix <prefix> <args>` as a child process (killed on drop).
+struct Hikctl(Child);
+
+impl Hikctl {
+    fn start(prefix: &str, args: &[&str]) -> Self {
+        let child = Process::new(hik_tests::hikctl())
+            .args(["--prefix", prefix])
+            .args(args)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("start hikctl");
+        Self(child)
+    }
+
+    fn kill9(&mut self) {
+        let ok = Process::new("kill")
+            .args(["-KILL", &self.0.id().to_string()])
+            .status()
+            .expect("run kill")
+            .success();
+        assert!(ok, "kill -KILL hikctl");
+        let _ = self.0.wait();
+    }
+
+    /// The first line it printed.
+    fn first_line(&mut self) -> String {
+        use std::io::BufRead as _;
+        let out = self.0.stdout.take().expect("stdout");
+        let mut line = String::new();
+        std::io::BufReader::new(out).read_line(&mut line).expect("read hikctl output");
+        line.trim().to_owned()
+    }
+}
+
+impl Drop for Hikctl {
+    fn drop(&mut self) {
+        if matches!(self.0.try_wait(), Ok(None)) {
+            let _ = self.0.kill();
+            let _ = self.0.wait();
+        }
+    }
+}
+
+/// Commands until `ok` holds for one (checking `each` on every command seen), or panic.
+fn watch_commands(
+    cmds: &hik_client::CommandSubscriber,
+    timeout: Duration,
+    what: &str,
+    mut each: impl FnMut(&Command),
+    mut ok: impl FnMut(&Command) -> bool,
+) -> Command {
+    let end = Instant::now() + timeout;
+    let mut last = None;
+    while Instant::now() < end {
+        while let Some(c) = cmds.try_next().expect("command") {
+            each(&c);
+            if ok(&c) {
+                return c;
+            }
+            last = Some(c);
+        }
+        std::thread::sleep(Duration::from_micros(200));
+    }
+    panic!("{what}: not within {timeout:?}; last command: {last:?}");
+}
+
+/// A hold command: the flag, and zero velocity.
+fn is_hold(c: &Command) -> bool {
+    c.flags & CMD_HOLD != 0 && c.velocity[..c.nv as usize].iter().all(|v| *v == 0.0)
+}
+
+#[test]
+fn a_killed_simulator_means_a_hold_within_3_periods_and_a_new_one_resumes_control() {
+    let prefix = prefix("simkill");
+    let mut d = Daemon::start_other(&prefix);
+    let (c, _t, _s) = d.connect();
+    let cmds = c.command_subscriber().expect("command subscriber");
+    // Every command whose state is 3 or more periods old holds (stale-after-periods = 2).
+    let check = |c: &Command| {
+        assert!(c.velocity[..c.nv as usize].iter().all(|v| v.is_finite()), "{c:?}");
+        if c.state_age_cycles >= 3 {
+            assert!(is_hold(c), "a command 3 periods after the last state is not a hold: {c:?}");
+        }
+    };
+    let commanding = |c: &Command| c.flags & CMD_HOLD == 0 && c.state_age_cycles <= 1;
+    for round in 0..2 {
+        let mut sim = Hikctl::start(&prefix, &["sim"]);
+        let live = watch_commands(&cmds, Duration::from_secs(60), "commanding", check, commanding);
+        // Let it run, then kill it without any chance to clean up.
+        watch_commands(&cmds, Duration::from_secs(5), "running", check, |c| {
+            c.cycle >= live.cycle + 200
+        });
+        sim.kill9();
+        let hold = watch_commands(&cmds, Duration::from_secs(5), "hold", check, is_hold);
+        assert!(hold.state_age_cycles <= 3, "round {round}: first hold {hold:?}");
+        // Still holding a while later (nobody publishes).
+        watch_commands(&cmds, Duration::from_secs(5), "holding", check, |c| {
+            c.cycle >= hold.cycle + 100
+        });
+    }
+    let (st, err) = d.terminate();
+    assert!(st.success(), "hikd exit {st}: {err}");
+}
+
+#[test]
+fn the_tasks_of_a_killed_client_are_popped_after_the_timeout_or_kept_by_config() {
+    for keep in [false, true] {
+        let prefix = prefix(if keep { "keep" } else { "expire" });
+        let dir = hik_tests::TempDir::new("faults");
+        let cfg = dir.path().join("reem-like.toml");
+        std::fs::write(
+            &cfg,
+            format!(
+                "[robot]\nurdf = \"builtin:reem-like\"\n[daemon]\nclient-timeout-s = 0.3\nclient-tasks = \"{}\"\n",
+                if keep { "keep" } else { "remove" }
+            ),
+        )
+        .unwrap();
+        let mut d = Daemon::start_config(&prefix, cfg.to_str().unwrap(), &[]);
+        let (_c, tasks, status) = d.connect();
+        // A detached task of hikctl's (no owner node): it outlives its client.
+        let out = Process::new(hik_tests::hikctl())
+            .args(["--prefix", &prefix, "tasks", "push", "position", "--frame", "arm_right_7_link"])
+            .args(["--position", "0.3,-0.3,0.2"])
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        // A held one, by another owner, then the holder is killed.
+        let mut holder = Hikctl::start(
+            &prefix,
+            &["tasks", "--owner", "77", "push", "position", "--frame", "arm_left_7_link", "--hold"],
+        );
+        let id: u32 = holder.first_line().parse().expect("task id");
+        let listed = |t: &hik_client::TaskClient| {
+            let r = t.list().unwrap();
+            r.list[..r.count as usize].iter().map(|i| (i.id, i.owner)).collect::<Vec<_>>()
+        };
+        assert!(listed(&tasks).contains(&(id, 77)));
+        holder.kill9();
+        std::thread::sleep(Duration::from_millis(1500));
+        let now = listed(&tasks);
+        assert_eq!(now.len(), if keep { 2 } else { 1 }, "keep {keep}: {now:?}");
+        assert_eq!(now.contains(&(id, 77)), keep, "keep {keep}: {now:?}");
+        let st = wait_status(&status, Duration::from_secs(5), "expired count", |s| {
+            s.expired_tasks == u64::from(!keep)
+        });
+        assert_eq!(st.task_count as usize, now.len());
+        drop(tasks);
+        let (st, err) = d.terminate();
+        assert!(st.success(), "hikd exit {st}: {err}");
+        if !keep {
+            assert!(err.contains("its client is gone"), "{err}");
+        }
+    }
+}
+
+#[test]
+fn two_clients_changing_tasks_at_once_each_get_their_own_answers_and_a_consistent_end() {
+    let prefix = prefix("concurrent");
+    let mut d = Daemon::start_other(&prefix);
+    let (_c, tasks, _s) = d.connect();
+    let spec = |link: &str, level: u32| {
+        let mut s = pose_spec(link, [0.0; 3], [0.3, 0.0, 0.9], [0.0, 0.0, 0.0, 1.0]);
+        s.kind = TaskKindCode::Position as u32;
+        s.level = level;
+        s
+    };
+    // Each client pushes 6 tasks, then 300 times: moves one of its own to another level, tries
+    // to pop one of the other's (refused), and every 50 rounds pops and re-pushes one of its
+    // own. Every answer must be its own: Ok for its tasks, NotOwner for the other's.
+    let barrier = Arc::new(std::sync::Barrier::new(2));
+    let ids: Arc<Mutex<[Vec<u32>; 2]>> = Arc::new(Mutex::new([Vec::new(), Vec::new()]));
+    let workers: Vec<_> = (0..2u64)
+        .map(|w| {
+            let (prefix, barrier, ids) = (prefix.clone(), barrier.clone(), ids.clone());
+            std::thread::spawn(move || {
+                let conn = Connection::open(&prefix, ROBOT).expect("node");
+                let t = conn.tasks(100 + w).expect("task client");
+                let link = if w == 0 { "arm_left_7_link" } else { "arm_right_7_link" };
+                let mut mine: Vec<u32> =
+                    (0..6).map(|i| t.push(&spec(link, i % 3)).expect("push")).collect();
+                ids.lock().unwrap()[w as usize] = mine.clone();
+                barrier.wait();
+                let theirs = ids.lock().unwrap()[1 - w as usize].clone();
+                let mut r = SplitMix64::new(7 + w);
+                for round in 0..300u32 {
+                    let i = (r.next_u64() % mine.len() as u64) as usize;
+                    let mut u = TaskSpec::zeroed();
+                    u.level = round % 4;
+                    t.update(mine[i], UPDATE_LEVEL, &u).expect("update my own task");
+                    let other = theirs[(r.next_u64() % theirs.len() as u64) as usize];
+                    match t.pop(other) {
+                        Err(ClientError::Refused { code: ResultCode::NotOwner }) => {}
+                        // The other may just have popped and not yet re-pushed it.
+                        Err(ClientError::Refused { code: ResultCode::UnknownTask }) => {}
+                        other => panic!("client {w}: popping a task of the other: {other:?}"),
+                    }
+                    if round % 50 == 49 {
+                        t.pop(mine[i]).expect("pop my own");
+                        mine[i] = t.push(&spec(link, 1)).expect("re-push");
+                    }
+                }
+                // The end state this client expects: its tasks, at level 3 each.
+                let mut u = TaskSpec::zeroed();
+                u.level = 3;
+                for &id in &mine {
+                    t.update(id, UPDATE_LEVEL, &u).expect("final update");
+                }
+                (100 + w, mine)
+            })
+        })
+        .collect();
+    let mut expected: Vec<(u32, u64)> = Vec::new();
+    for h in workers {
+        let (owner, mine) = h.join().expect("worker");
+        expected.extend(mine.into_iter().map(|id| (id, owner)));
+    }
+    expected.sort_unstable();
+    let list = tasks.list().unwrap();
+    let mut got: Vec<(u32, u64)> =
+        list.list[..list.count as usize].iter().map(|i| (i.id, i.owner)).collect();
+    got.sort_unstable();
+    assert_eq!(got, expected, "the daemon's tasks are exactly what each client was told");
+    assert!(list.list[..list.count as usize].iter().all(|i| i.level == 3), "{list:?}");
+    drop(tasks);
+    let (st, err) = d.terminate();
+    assert!(st.success(), "hikd exit {st}: {err}");
+}

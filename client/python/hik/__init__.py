@@ -1,6 +1,6 @@
 """Python client of the hik daemon, over iceoryx2's own Python bindings.
 
-Mirrors of the daemon's ``#[repr(C)]`` messages (protocol v1, ``hik_shm_types``) as
+Mirrors of the daemon's ``#[repr(C)]`` messages (protocol v2, ``hik_shm_types``) as
 ``ctypes.Structure`` classes with the same type names, and a small :class:`Connection` that
 pushes, updates, pops and lists tasks, publishes joint state and obstacles, and reads commands
 and status. For tools and slow clients; the 1 kHz path belongs to Rust (NOTES.md 7.4b).
@@ -21,7 +21,7 @@ import time
 
 import iceoryx2 as iox2
 
-PROTOCOL = 1
+PROTOCOL = 2
 MAX_DOF = 64
 MAX_VELOCITY_DOF = MAX_DOF + 6
 MAX_TASKS = 64
@@ -116,7 +116,7 @@ class Status(ctypes.Structure):
         ("collision_rows_dropped", u32), ("obstacles", u32), ("min_self_distance", f64),
         ("min_obstacle_distance", f64), ("overruns", u64), ("skipped_periods", u64),
         ("stale_cycles", u64), ("invalid_states", u64), ("invalid_obstacles", u64),
-        ("rejected_requests", u64), ("solver_fallbacks", u64), ("cycle_allocations", u64),
+        ("rejected_requests", u64), ("expired_tasks", u64), ("solver_fallbacks", u64), ("cycle_allocations", u64),
         ("connection_allocations", u64), ("wake", TimeStats), ("compute", TimeStats),
         ("stages", TimeStats * 5), ("task_count", u32), ("runtime", u32),
         ("tasks", TaskState * MAX_TASKS),

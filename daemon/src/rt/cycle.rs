@@ -97,6 +97,8 @@ pub struct Shared {
     pub heartbeat: AtomicU64,
     /// Task requests answered with an error (service thread → status).
     pub rejected_requests: AtomicU64,
+    /// Tasks popped because their client was gone.
+    pub expired_tasks: AtomicU64,
 }
 
 /// Everything the cycle thread needs.
@@ -308,6 +310,7 @@ pub fn run(mut s: CycleSetup, started: std::sync::mpsc::Sender<Startup>) -> Opti
             status.overruns = overruns;
             status.skipped_periods = skipped;
             status.rejected_requests = s.shared.rejected_requests.load(Ordering::Relaxed);
+            status.expired_tasks = s.shared.expired_tasks.load(Ordering::Relaxed);
             status.cycle_allocations = steady_allocations;
             status.connection_allocations = connection_allocations;
             status.runtime = runtime | if commanding { RT_COMMANDING } else { 0 };

@@ -143,6 +143,25 @@ pub fn claim(cfg: &Config, names: &Names) -> Result<usize, IpcError> {
     Ok(cleaned)
 }
 
+/// Owner tokens of the live owner nodes of `names`' robot (task clients that are running).
+pub fn alive_owners(cfg: &Config, names: &Names) -> Result<Vec<u64>, IpcError> {
+    let mut owners = Vec::new();
+    Node::<Ipc>::list(cfg, |state| {
+        if let NodeState::Alive(v) = state
+            && let Some(o) = v.details().as_ref().and_then(|d| {
+                hik_shm_types::owner_of_node(d.name().as_str(), &names.prefix, &names.robot)
+            })
+        {
+            owners.push(o);
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(|e| err("listing nodes", &names.main_node(), e))?;
+    owners.sort_unstable();
+    owners.dedup();
+    Ok(owners)
+}
+
 fn service_name_of(names: &Names, c: Channel) -> Result<(String, ServiceName), IpcError> {
     let s = names.service(c);
     let n =

@@ -32,6 +32,8 @@ const CHANGES: usize = 256;
 const EVENTS: usize = 1024;
 /// Service thread poll period: task request latency is at most this.
 const SERVICE_POLL: Duration = Duration::from_micros(500);
+/// How often the service thread lists the task clients' owner nodes.
+const LIVENESS_EVERY: Duration = Duration::from_millis(100);
 
 /// Options of `hikd run` that override the configuration.
 #[derive(Debug, Clone, Default)]
@@ -128,6 +130,7 @@ fn run_inner(opts: &RunOptions, stop: &Arc<AtomicBool>) -> Result<(), String> {
         stop: AtomicBool::new(false),
         heartbeat: AtomicU64::new(0),
         rejected_requests: AtomicU64::new(0),
+        expired_tasks: AtomicU64::new(0),
     });
     let period_ns = (1e9 / rate).round() as u64;
     let setup = CycleSetup {
@@ -180,6 +183,10 @@ fn run_inner(opts: &RunOptions, stop: &Arc<AtomicBool>) -> Result<(), String> {
         robot.config.control.reserved_levels.clone(),
         &robot.config.control.tasks,
     );
+    book.set_admins(robot.config.daemon.admins.clone());
+    let client_timeout = robot.config.daemon.client_timeout;
+    let mut expired = Vec::new();
+    let mut last_liveness = Instant::now() - LIVENESS_EVERY;
     let mut change_tx = change_tx;
     info!(
         robot = %names.robot,
@@ -201,10 +208,34 @@ fn run_inner(opts: &RunOptions, stop: &Arc<AtomicBool>) -> Result<(), String> {
     let mut overruns_unlogged = 0u64;
     let mut failure = None;
     while !stop.load(Ordering::Relaxed) && deadline.is_none_or(|d| Instant::now() < d) {
+        // Liveness of the task clients (their owner nodes), then the tasks of those gone.
+        if let Some(timeout) = client_timeout
+            && last_liveness.elapsed() >= LIVENESS_EVERY
+        {
+            match ipc::alive_owners(&cfg, &names) {
+                Ok(alive) => book.set_alive(alive),
+                Err(e) => warn!("client liveness: {e}"),
+            }
+            book.expire(Instant::now(), timeout, &mut |c| change_tx.push(c).is_ok(), &mut expired);
+            for e in expired.drain(..) {
+                warn!(task = e.task, owner = e.owner, "task popped: its client is gone");
+                shared.expired_tasks.fetch_add(1, Ordering::Relaxed);
+            }
+            last_liveness = Instant::now();
+        }
         // Task requests.
         loop {
             match server.receive() {
                 Ok(Some(active)) => {
+                    if client_timeout.is_some()
+                        && active.op == hik_shm_types::TaskOp::Push as u32
+                        && !book.is_alive(active.owner)
+                    {
+                        // A client new since the last list: is its owner node up?
+                        if let Ok(alive) = ipc::alive_owners(&cfg, &names) {
+                            book.set_alive(alive);
+                        }
+                    }
                     let resp = book.handle(&active, &mut |c| change_tx.push(c).is_ok());
                     if resp.code != 0 {
                         shared.rejected_requests.fetch_add(1, Ordering::Relaxed);

@@ -10,6 +10,8 @@ use hik_shm_types::{
     UPDATE_GAIN, UPDATE_LEVEL, UPDATE_ROWS, UPDATE_TARGET,
 };
 
+use std::time::{Duration, Instant};
+
 use super::cycle::Change;
 
 /// What the service thread knows of a slot.
@@ -18,6 +20,8 @@ struct Slot {
     owner: u64,
     spec: TaskSpec,
     rows: u32,
+    /// The owner had a live owner node when it pushed: the task lives as long as it does.
+    tracked: bool,
 }
 
 /// Task slots as the service thread sees them (the cycle holds the tasks themselves).
@@ -25,6 +29,20 @@ pub struct TaskBook {
     kin: Kinematics,
     slots: Vec<Option<Slot>>,
     reserved: Vec<u32>,
+    admins: Vec<u64>,
+    /// Owner tokens with a live owner node, as of the last [`TaskBook::set_alive`].
+    alive: Vec<u64>,
+    /// Tracked owners not alive, with the time they were first seen so.
+    gone: Vec<(u64, Instant)>,
+}
+
+/// A task popped because its owner was gone (for the log).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Expired {
+    /// The slot (task id).
+    pub task: u32,
+    /// Its owner.
+    pub owner: u64,
 }
 
 impl TaskBook {
@@ -39,9 +57,60 @@ impl TaskBook {
         let mut slots = vec![None; max_tasks.min(MAX_TASKS)];
         for (slot, spec) in slots.iter_mut().zip(configured) {
             let rows = task_from_spec(spec, &kin).map_or(0, |(_, _, t)| t.rows(&kin) as u32);
-            *slot = Some(Slot { owner: 0, spec: *spec, rows });
+            *slot = Some(Slot { owner: 0, spec: *spec, rows, tracked: false });
         }
-        Self { kin, slots, reserved }
+        Self { kin, slots, reserved, admins: Vec::new(), alive: Vec::new(), gone: Vec::new() }
+    }
+
+    /// Owner tokens that may update and pop any client's task (`daemon.admins`).
+    pub fn set_admins(&mut self, admins: Vec<u64>) {
+        self.admins = admins;
+    }
+
+    /// Whether `owner` had a live owner node at the last [`TaskBook::set_alive`].
+    pub fn is_alive(&self, owner: u64) -> bool {
+        self.alive.contains(&owner)
+    }
+
+    /// The owners with a live owner node now (from the node list).
+    pub fn set_alive(&mut self, alive: Vec<u64>) {
+        self.alive = alive;
+    }
+
+    /// Pop the tasks of tracked owners that have had no live owner node for `timeout` (as of
+    /// `now`); the popped tasks are appended to `expired`. A pop the ring refuses is retried at
+    /// the next call.
+    pub fn expire(
+        &mut self,
+        now: Instant,
+        timeout: Duration,
+        send: &mut dyn FnMut(Change) -> bool,
+        expired: &mut Vec<Expired>,
+    ) {
+        let alive = std::mem::take(&mut self.alive);
+        self.gone.retain(|(o, _)| !alive.contains(o));
+        for s in self.slots.iter().flatten() {
+            if s.tracked
+                && !alive.contains(&s.owner)
+                && !self.gone.iter().any(|(o, _)| *o == s.owner)
+            {
+                self.gone.push((s.owner, now));
+            }
+        }
+        for i in 0..self.slots.len() {
+            let Some(s) = &self.slots[i] else { continue };
+            let since = self.gone.iter().find(|(o, _)| *o == s.owner).map(|(_, t)| *t);
+            if s.tracked
+                && since.is_some_and(|t| now.saturating_duration_since(t) >= timeout)
+                && send(Change { slot: i as u16, value: None })
+            {
+                expired.push(Expired { task: i as u32, owner: s.owner });
+                self.slots[i] = None;
+            }
+        }
+        let slots = &self.slots;
+        self.gone.retain(|(o, _)| slots.iter().flatten().any(|s| s.tracked && s.owner == *o));
+        self.alive = alive;
     }
 
     /// Answer `req`; a change for the cycle comes with it when the request changes a slot.
@@ -100,7 +169,8 @@ impl TaskBook {
         if !send(Change { slot: slot as u16, value: Some(ct) }) {
             return Err(ResultCode::Busy);
         }
-        self.slots[slot] = Some(Slot { owner: req.owner, spec: req.spec, rows });
+        let tracked = self.is_alive(req.owner);
+        self.slots[slot] = Some(Slot { owner: req.owner, spec: req.spec, rows, tracked });
         Ok(slot as u32)
     }
 
@@ -110,7 +180,7 @@ impl TaskBook {
         if self.reserved.contains(&s.spec.level) {
             return Err(ResultCode::ReservedLevel);
         }
-        if s.owner != req.owner {
+        if s.owner != req.owner && !self.admins.contains(&req.owner) {
             return Err(ResultCode::NotOwner);
         }
         Ok((i, s))
@@ -150,8 +220,9 @@ impl TaskBook {
         if !send(Change { slot: i as u16, value: Some(ct) }) {
             return Err(ResultCode::Busy);
         }
-        let owner = req.owner;
-        self.slots[i] = Some(Slot { owner, spec, rows });
+        // The task stays its owner's (an administrator's update does not take it over).
+        let (owner, tracked) = (s.owner, s.tracked);
+        self.slots[i] = Some(Slot { owner, spec, rows, tracked });
         Ok(i as u32)
     }
 
@@ -274,5 +345,68 @@ mod tests {
         assert_eq!(ResultCode::from_u32(r.code), Some(ResultCode::Busy));
         let list = b.handle(&req(TaskOp::List, 0, 0, TaskSpec::zeroed()), &mut |_| true);
         assert_eq!(list.count, 1, "only the configured task");
+    }
+
+    #[test]
+    fn administrators_may_update_and_pop_any_task_but_it_stays_its_owners() {
+        let mut b = book();
+        b.set_admins(vec![99]);
+        let mut send = |_: Change| true;
+        let r = b.handle(&req(TaskOp::Push, 7, 0, spec()), &mut send);
+        assert_eq!(r.code, 0);
+        let mut u = req(TaskOp::Update, 99, r.task, TaskSpec::zeroed());
+        u.update = UPDATE_GAIN;
+        u.spec.gain = 3.0;
+        assert_eq!(b.handle(&u, &mut send).code, 0, "an administrator updates");
+        let list = b.handle(&req(TaskOp::List, 1, 0, TaskSpec::zeroed()), &mut send);
+        assert_eq!(list.list[1].owner, 7, "still the pusher's");
+        let mut pop = req(TaskOp::Pop, 8, r.task, TaskSpec::zeroed());
+        assert_eq!(
+            ResultCode::from_u32(b.handle(&pop, &mut send).code),
+            Some(ResultCode::NotOwner)
+        );
+        pop.owner = 99;
+        assert_eq!(b.handle(&pop, &mut send).code, 0, "an administrator pops");
+        // Not the configured tasks: their levels are reserved for everybody.
+        let cfg = b.handle(&req(TaskOp::Pop, 99, 0, TaskSpec::zeroed()), &mut send);
+        assert_eq!(ResultCode::from_u32(cfg.code), Some(ResultCode::ReservedLevel));
+    }
+
+    #[test]
+    fn the_tasks_of_a_tracked_owner_gone_for_the_timeout_are_popped() {
+        let mut b = book();
+        let mut sent = Vec::new();
+        let mut send = |c: Change| {
+            sent.push((c.slot, c.value.is_some()));
+            true
+        };
+        b.set_alive(vec![7]);
+        let t7 = b.handle(&req(TaskOp::Push, 7, 0, spec()), &mut send).task;
+        let t7b = b.handle(&req(TaskOp::Push, 7, 0, spec()), &mut send).task;
+        // Owner 8 has no owner node: its task is not tracked and lives until popped.
+        let t8 = b.handle(&req(TaskOp::Push, 8, 0, spec()), &mut send).task;
+        let (t0, timeout) = (Instant::now(), Duration::from_millis(500));
+        let mut expired = Vec::new();
+        b.expire(t0, timeout, &mut send, &mut expired);
+        assert!(expired.is_empty(), "alive");
+        b.set_alive(vec![]);
+        b.expire(t0 + Duration::from_millis(100), timeout, &mut send, &mut expired);
+        assert!(expired.is_empty(), "gone, not yet for the timeout");
+        // Back in time: the clock restarts.
+        b.set_alive(vec![7]);
+        b.expire(t0 + Duration::from_millis(200), timeout, &mut send, &mut expired);
+        b.set_alive(vec![]);
+        b.expire(t0 + Duration::from_millis(300), timeout, &mut send, &mut expired);
+        b.expire(t0 + Duration::from_millis(700), timeout, &mut send, &mut expired);
+        assert!(expired.is_empty(), "gone since 300 ms: 400 ms < the timeout");
+        // A full ring: retried at the next call.
+        b.expire(t0 + Duration::from_millis(800), timeout, &mut |_| false, &mut expired);
+        assert!(expired.is_empty());
+        b.expire(t0 + Duration::from_millis(900), timeout, &mut send, &mut expired);
+        assert_eq!(expired, vec![Expired { task: t7, owner: 7 }, Expired { task: t7b, owner: 7 }]);
+        let list = b.handle(&req(TaskOp::List, 1, 0, TaskSpec::zeroed()), &mut send);
+        let ids: Vec<u32> = list.list[..list.count as usize].iter().map(|t| t.id).collect();
+        assert_eq!(ids, vec![0, t8], "the configured task and the untracked one stay");
+        assert!(sent.contains(&(t7 as u16, false)) && sent.contains(&(t7b as u16, false)));
     }
 }
