@@ -8,7 +8,7 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command as Process, Stdio};
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
@@ -36,16 +36,16 @@ pub struct BenchArgs {
     pub shared: PathBuf,
 }
 
-fn err(msg: impl Into<String>) -> ClientError {
+pub(crate) fn err(msg: impl Into<String>) -> ClientError {
     ClientError::Iceoryx { what: "bench", service: "-".into(), detail: msg.into() }
 }
 
-fn now_ns() -> u64 {
+pub(crate) fn now_ns() -> u64 {
     clock_gettime(ClockId::CLOCK_MONOTONIC)
         .map_or(0, |t| t.tv_sec() as u64 * 1_000_000_000 + t.tv_nsec() as u64)
 }
 
-fn hist() -> Histogram<u64> {
+pub(crate) fn hist() -> Histogram<u64> {
     Histogram::new_with_bounds(1, 10_000_000_000, 3).expect("static bounds")
 }
 
@@ -91,13 +91,14 @@ fn baseline(rate: f64, priority: u8, stop: &AtomicBool) -> (Histogram<u64>, bool
 
 /// The robot: integrates the commands, publishes the state every period, and records the time
 /// from publishing a state to receiving the command that answers it.
-fn robot(
+pub(crate) fn robot(
     prefix: &str,
     name: &str,
     initial: Vec<f64>,
     rate: f64,
     stop: &AtomicBool,
     lat: &Mutex<Histogram<u64>>,
+    bad: &AtomicU64,
 ) -> Result<(), ClientError> {
     let n = initial.len();
     let c = Connection::open(prefix, name)?;
@@ -111,7 +112,7 @@ fn robot(
     let period = Duration::from_secs_f64(dt);
     let mut next = Instant::now();
     while !stop.load(Ordering::Relaxed) {
-        drain(&cmds, seq, &mut sent_log, &mut v, lat)?;
+        drain(&cmds, seq, &mut sent_log, &mut v, lat, bad)?;
         for (qi, vi) in q.iter_mut().zip(&v) {
             *qi += vi * dt;
         }
@@ -134,7 +135,7 @@ fn robot(
                 next = next.max(now - period);
                 break;
             }
-            drain(&cmds, seq, &mut sent_log, &mut v, lat)?;
+            drain(&cmds, seq, &mut sent_log, &mut v, lat, bad)?;
             std::thread::sleep(
                 Duration::from_micros(50).min(next.saturating_duration_since(Instant::now())),
             );
@@ -150,15 +151,21 @@ struct SentLog {
 }
 
 /// Take every command that arrived: record the latency of the first one answering each state,
-/// keep the newest velocities.
+/// keep the newest velocities, count the commands with a non-finite number in `bad`.
 fn drain(
     cmds: &hik_client::CommandSubscriber,
     seq: u64,
     log: &mut SentLog,
     v: &mut [f64],
     lat: &Mutex<Histogram<u64>>,
+    bad: &AtomicU64,
 ) -> Result<(), ClientError> {
     while let Some(cmd) = cmds.try_next()? {
+        let (nv, dof) =
+            ((cmd.nv as usize).min(cmd.velocity.len()), (cmd.dof as usize).min(cmd.position.len()));
+        if !(cmd.velocity[..nv].iter().chain(&cmd.position[..dof]).all(|x| x.is_finite())) {
+            bad.fetch_add(1, Ordering::Relaxed);
+        }
         let s = cmd.state_sequence as usize % log.sent.len();
         if cmd.state_sequence > 0 && !log.answered[s] && cmd.state_sequence + 4000 > seq {
             log.answered[s] = true;
@@ -257,13 +264,60 @@ fn pct(h: &Histogram<u64>) -> [u64; 5] {
     ]
 }
 
-struct Stop(Child);
+pub(crate) struct Stop(pub(crate) Child);
 
 impl Drop for Stop {
     fn drop(&mut self) {
         if matches!(self.0.try_wait(), Ok(None)) {
             let _ = self.0.kill();
             let _ = self.0.wait();
+        }
+    }
+}
+
+/// `hikd run` as a child process (killed on drop), logging to `log`, writing `report` at its
+/// clean stop.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn start_daemon(
+    hikd: &Path,
+    config: &Path,
+    name: &str,
+    prefix: &str,
+    rate: f64,
+    priority: u8,
+    report: &Path,
+    log: std::fs::File,
+) -> Result<Stop, ClientError> {
+    let (rate, prio) = (rate.to_string(), priority.to_string());
+    let child = Process::new(hikd)
+        .args(["run", "--config"])
+        .arg(config)
+        .args(["--name", name, "--prefix", prefix, "--rate", &rate, "--priority", &prio])
+        .args(["--log", "info", "--report"])
+        .arg(report)
+        .stdout(Stdio::null())
+        .stderr(log)
+        .spawn()
+        .map_err(|e| err(format!("starting hikd: {e}")))?;
+    Ok(Stop(child))
+}
+
+/// A connection, a task client of `owner` and the status, once the daemon's services are up
+/// (within 30 s).
+pub(crate) fn connect(
+    prefix: &str,
+    name: &str,
+    owner: u64,
+) -> Result<(Connection, hik_client::TaskClient, hik_client::StatusSubscriber), ClientError> {
+    let conn = Connection::open(prefix, name)?;
+    let t0 = Instant::now();
+    loop {
+        match (conn.tasks(owner), conn.status_subscriber()) {
+            (Ok(t), Ok(s)) => return Ok((conn, t, s)),
+            _ if t0.elapsed() < Duration::from_secs(30) => {
+                std::thread::sleep(Duration::from_millis(50))
+            }
+            (Err(e), _) | (_, Err(e)) => return Err(e),
         }
     }
 }
@@ -296,47 +350,23 @@ pub fn run(a: &BenchArgs) -> Result<(), ClientError> {
     let report = a.out.join("hikd-report.json");
     let _ = std::fs::remove_file(&report);
     let log = std::fs::File::create(a.out.join("hikd.log")).map_err(io)?;
-    let (rate, prio) = (a.rate.to_string(), a.priority.to_string());
-    let mut daemon = Stop(
-        Process::new(&hikd)
-            .args(["run", "--config"])
-            .arg(&config)
-            .args([
-                "--name",
-                &name,
-                "--prefix",
-                &prefix,
-                "--rate",
-                &rate,
-                "--priority",
-                &prio,
-                "--log",
-                "info",
-                "--report",
-            ])
-            .arg(&report)
-            .stdout(Stdio::null())
-            .stderr(log)
-            .spawn()
-            .map_err(|e| err(format!("starting hikd: {e}")))?,
-    );
-    let conn = Connection::open(&prefix, &name)?;
-    let t0 = Instant::now();
-    let (tasks, status) = loop {
-        match (conn.tasks(0xbe4c), conn.status_subscriber()) {
-            (Ok(t), Ok(s)) => break (t, s),
-            _ if t0.elapsed() < Duration::from_secs(30) => {
-                std::thread::sleep(Duration::from_millis(50))
-            }
-            (Err(e), _) | (_, Err(e)) => return Err(e),
-        }
-    };
+    let mut daemon =
+        start_daemon(&hikd, &config, &name, &prefix, a.rate, a.priority, &report, log)?;
+    let (_conn, tasks, status) = connect(&prefix, &name, 0xbe4c)?;
     let stop = Arc::new(AtomicBool::new(false));
     let lat = Arc::new(Mutex::new(hist()));
+    let bad = Arc::new(AtomicU64::new(0));
     let sim = {
-        let (stop, lat, prefix, r, name, q0) =
-            (stop.clone(), lat.clone(), prefix.clone(), a.rate, name.clone(), initial.clone());
-        std::thread::spawn(move || robot(&prefix, &name, q0, r, &stop, &lat))
+        let (stop, lat, prefix, r, name, q0, bad) = (
+            stop.clone(),
+            lat.clone(),
+            prefix.clone(),
+            a.rate,
+            name.clone(),
+            initial.clone(),
+            bad.clone(),
+        );
+        std::thread::spawn(move || robot(&prefix, &name, q0, r, &stop, &lat, &bad))
     };
     let base = {
         let (stop, r, p) = (stop.clone(), a.rate, a.priority);

@@ -14,6 +14,7 @@ use hik_client::{ClientError, Connection, Task};
 
 mod bench;
 mod demo;
+mod soak;
 
 /// The owner token of hikctl's tasks: every hikctl invocation may change or pop them.
 const HIKCTL_OWNER: u64 = 0x6869_6b63_746c;
@@ -93,6 +94,27 @@ enum Command {
         /// The shared data directory (for talos).
         #[arg(long, default_value = "../shared")]
         shared: PathBuf,
+    },
+    /// A long run of hikd on the embedded default robot under churn (a simulated robot, moving
+    /// obstacles, tasks pushed, updated and popped every --churn-ms, refused requests): checks
+    /// zero allocations after warm-up, constant connection allocations and resident set, no
+    /// non-finite command; reports deadline misses. Fails (exit 1) when a check fails.
+    Soak {
+        /// Control rate (Hz).
+        #[arg(long, default_value_t = 1000.0)]
+        rate: f64,
+        /// Run length (s).
+        #[arg(long, default_value_t = 600.0)]
+        duration: f64,
+        /// Task churn period (ms).
+        #[arg(long, default_value_t = 100)]
+        churn_ms: u64,
+        /// SCHED_FIFO priority of the daemon's cycle (0: SCHED_OTHER).
+        #[arg(long, default_value_t = 80)]
+        priority: u8,
+        /// Report directory.
+        #[arg(long, default_value = "hik-soak-report")]
+        out: PathBuf,
     },
     /// Start hikd on the embedded default robot and the simulator, run a scripted scenario
     /// (both hands sweep around the torso and past each other while a sphere crosses the
@@ -364,6 +386,9 @@ fn main() -> ExitCode {
                 robot: robot_model,
                 shared,
             })
+        }
+        Command::Soak { rate, duration, churn_ms, priority, out } => {
+            soak::run(&soak::SoakArgs { rate, duration, churn_ms, priority, out })
         }
         Command::Demo { out, duration, no_live } => {
             use std::io::IsTerminal as _;

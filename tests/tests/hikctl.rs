@@ -186,3 +186,30 @@ fn bench_records_the_daemon_beside_a_baseline_and_writes_its_report() {
     let svg = std::fs::read_to_string(out.join("latency-histogram.svg")).unwrap();
     assert!(svg.starts_with("<svg") && svg.contains("baseline wake-up"));
 }
+
+/// The short soak of CI (`hikctl soak --duration 600` is the long one): 30 s at 1 kHz with
+/// moving obstacles and task churn every 100 ms; every check of the soak must pass.
+#[test]
+fn a_30_s_soak_passes_its_checks() {
+    let _ = hik_tests::hikd();
+    let dir = hik_tests::TempDir::new("soak");
+    let out = dir.path().join("report");
+    let o = Command::new(hik_tests::hikctl())
+        .args(["soak", "--duration", "30", "--priority", "0", "--out", out.to_str().unwrap()])
+        .output()
+        .expect("hikctl soak");
+    let t = text(&o);
+    assert!(o.status.success(), "{t}");
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("soak.json")).unwrap()).unwrap();
+    assert_eq!(json["schema"], "hik.soak.v1");
+    assert_eq!(json["passed"], true, "{t}");
+    for c in json["checks"].as_array().unwrap() {
+        assert_eq!(c["ok"], true, "{c}");
+    }
+    // 30 s of churn every 100 ms, and the refusals it provokes, all answered.
+    assert!(json["task_requests"].as_u64().unwrap() >= 250, "{t}");
+    assert!(json["expected_refusals"].as_u64().unwrap() >= 30, "{t}");
+    assert!(json["daemon"]["cycles"].as_u64().unwrap() > 20_000, "{t}");
+    assert_eq!(json["nonfinite_commands"], 0);
+}
