@@ -970,3 +970,137 @@ fn two_clients_changing_tasks_at_once_each_get_their_own_answers_and_a_consisten
     let (st, err) = d.terminate();
     assert!(st.success(), "hikd exit {st}: {err}");
 }
+
+/// A client that floods task requests and never reads an answer: the daemon keeps answering
+/// the others, and the cycle does not notice: its skipped periods during the flood stay within
+/// twice what the same daemon skipped in a quiet window of the same length just before, plus a
+/// quarter of the window (room for this VM's host stalls; a cycle held up by the flood would
+/// skip most of the window). iceoryx2 itself bounds a client to a few requests in flight.
+#[test]
+fn a_stuck_client_flooding_requests_disturbs_neither_the_others_nor_the_cycle() {
+    use iceoryx2::prelude::*;
+    let prefix = prefix("stuck");
+    let mut d = Daemon::start(&prefix);
+    let (_c, tasks, status) = d.connect();
+    let _sim = Sim::start(&prefix, velocity_limits());
+    wait_status(&status, Duration::from_secs(30), "commanding", |s| s.flags & CMD_HOLD == 0);
+    let window = Duration::from_secs(2);
+    let skipped = || status.latest().expect("status").map_or(0, |s| s.skipped_periods);
+    // A quiet window, with the well-behaved client asking every 20 ms.
+    let ask = |until: Instant| {
+        let mut n = 0;
+        while Instant::now() < until {
+            tasks.list().expect("a well-behaved client is answered");
+            n += 1;
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        n
+    };
+    std::thread::sleep(Duration::from_millis(200));
+    let s0 = skipped();
+    let quiet_answers = ask(Instant::now() + window);
+    let s1 = skipped();
+    // The stuck client: its own node and port, requests as fast as iceoryx2 takes them, the
+    // answers never read (the pending ones held until iceoryx2 refuses another send, then the
+    // oldest dropped unread).
+    let stop = Arc::new(AtomicBool::new(false));
+    let flood = {
+        let (stop, name) = (stop.clone(), service_name(&prefix, ROBOT, Channel::Tasks));
+        std::thread::spawn(move || {
+            let node = NodeBuilder::new()
+                .signal_handling_mode(SignalHandlingMode::Disabled)
+                .create::<ipc::Service>()
+                .expect("node");
+            let svc = node
+                .service_builder(&name.as_str().try_into().unwrap())
+                .request_response::<TaskRequest, TaskResponse>()
+                .open()
+                .expect("tasks service");
+            let client = svc.client_builder().create().expect("client");
+            let (mut held, mut sent, mut refused) = (Vec::new(), 0u64, 0u64);
+            while !stop.load(Ordering::Relaxed) {
+                let mut req = TaskRequest::new(TaskOp::Push, 0xdead);
+                req.spec.kind = 999; // refused (BadKind) if it were ever read
+                match client.send_copy(req) {
+                    Ok(p) => {
+                        sent += 1;
+                        held.push(p);
+                    }
+                    Err(_) => {
+                        // iceoryx2 lets a client have only a few requests in flight: drop the
+                        // oldest unread one and go on flooding.
+                        refused += 1;
+                        if !held.is_empty() {
+                            held.remove(0);
+                        }
+                        std::thread::yield_now();
+                    }
+                }
+            }
+            (sent, refused, held.len())
+        })
+    };
+    std::thread::sleep(Duration::from_millis(200));
+    let s2 = skipped();
+    let flood_answers = ask(Instant::now() + window);
+    let s3 = skipped();
+    stop.store(true, Ordering::Relaxed);
+    let (sent, refused, held) = flood.join().expect("flood thread");
+    eprintln!(
+        "stuck client: {sent} requests sent, {refused} sends refused by iceoryx2, {held} held; \
+         skipped periods quiet {} / flood {}; answers to the other client {quiet_answers} / {flood_answers}",
+        s1 - s0,
+        s3 - s2
+    );
+    assert!(sent > 100, "the flood did not flood ({sent})");
+    assert!(flood_answers * 2 >= quiet_answers, "{flood_answers} vs {quiet_answers} answers");
+    let periods = window.as_millis() as u64; // 1 kHz
+    assert!(
+        s3 - s2 <= 2 * (s1 - s0) + periods / 4,
+        "the cycle skipped {} periods during the flood, {} in the quiet window",
+        s3 - s2,
+        s1 - s0
+    );
+    let st = wait_status(&status, Duration::from_secs(5), "a status", |_| true);
+    assert_eq!(st.cycle_allocations, 0);
+    drop(tasks);
+    let (st, err) = d.terminate();
+    assert!(st.success(), "hikd exit {st}: {err}");
+    assert!(err.matches("task responses not delivered").count() <= 10, "log flooded:\n{err}");
+}
+
+/// The leftovers iceoryx2's issues describe (NOTES.md §7.6: #601 a restart reusing the name
+/// after a kill -9, #1967 port files of a crashed pure consumer, ports of live clients still
+/// attached): hikd killed while a simulator (publisher and subscriber) and a status watcher
+/// are connected, the watcher killed too; a new hikd starts without any manual clean-up, and a
+/// new simulator gets commands from it.
+#[test]
+fn a_killed_daemon_restarts_with_live_and_killed_clients_around() {
+    let prefix = prefix("restart");
+    let mut first = Daemon::start_other(&prefix);
+    let (c, tasks, _s) = first.connect();
+    let mut sim = Hikctl::start(&prefix, &["sim"]);
+    let mut watch = Hikctl::start(&prefix, &["watch", "--interval-ms", "50"]);
+    let cmds = c.command_subscriber().expect("command subscriber");
+    let live = |c: &Command| c.flags & CMD_HOLD == 0 && c.state_age_cycles <= 1;
+    watch_commands(&cmds, Duration::from_secs(60), "first daemon commanding", |_| {}, live);
+    drop(tasks);
+    first.signal("-KILL");
+    let _ = first.child.wait();
+    watch.kill9();
+    sim.kill9();
+    // This process's node and ports stay, attached to the dead daemon's services.
+    let mut second = Daemon::start_other(&prefix);
+    let (c2, tasks2, status2) = second.connect();
+    assert_eq!(tasks2.list().unwrap().count, 0, "a fresh task book");
+    let _sim2 = Hikctl::start(&prefix, &["sim"]);
+    let cmds2 = c2.command_subscriber().expect("command subscriber");
+    let cmd =
+        watch_commands(&cmds2, Duration::from_secs(60), "second daemon commanding", |_| {}, live);
+    assert!(cmd.velocity[..cmd.nv as usize].iter().all(|v| v.is_finite()));
+    let st = wait_status(&status2, Duration::from_secs(5), "status", |_| true);
+    assert_eq!(st.cycle_allocations, 0);
+    drop((tasks2, cmds, c));
+    let (st, err) = second.terminate();
+    assert!(st.success(), "hikd exit {st}: {err}");
+}

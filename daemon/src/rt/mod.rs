@@ -187,6 +187,8 @@ fn run_inner(opts: &RunOptions, stop: &Arc<AtomicBool>) -> Result<(), String> {
     let client_timeout = robot.config.daemon.client_timeout;
     let mut expired = Vec::new();
     let mut last_liveness = Instant::now() - LIVENESS_EVERY;
+    let (mut undelivered, mut last_undelivered_log) =
+        (0u64, Instant::now() - Duration::from_secs(2));
     let mut change_tx = change_tx;
     info!(
         robot = %names.robot,
@@ -241,7 +243,13 @@ fn run_inner(opts: &RunOptions, stop: &Arc<AtomicBool>) -> Result<(), String> {
                         shared.rejected_requests.fetch_add(1, Ordering::Relaxed);
                     }
                     if let Err(e) = active.send_copy(resp) {
-                        warn!("task response not delivered: {e:?}");
+                        // A client that stops reading: counted, logged once a second.
+                        undelivered += 1;
+                        if last_undelivered_log.elapsed() >= Duration::from_secs(1) {
+                            warn!(count = undelivered, "task responses not delivered: {e:?}");
+                            undelivered = 0;
+                            last_undelivered_log = Instant::now();
+                        }
                     }
                 }
                 Ok(None) => break,
