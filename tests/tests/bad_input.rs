@@ -366,3 +366,96 @@ fn numerically_hostile_stacks_give_a_finite_command_within_limits_and_say_so() {
         }
     }
 }
+
+/// `b` with `k` random bytes overwritten, inserted or deleted (or truncated).
+fn mutate(r: &mut SplitMix64, b: &[u8]) -> Vec<u8> {
+    let mut v = b.to_vec();
+    for _ in 0..1 + r.next_u64() % 4 {
+        if v.is_empty() {
+            break;
+        }
+        let i = (r.next_u64() % v.len() as u64) as usize;
+        match r.next_u64() % 4 {
+            0 => v[i] = r.next_u64() as u8,
+            1 => v.insert(i, b"<>\"=/ 0.-e9nan"[(r.next_u64() % 14) as usize]),
+            2 => {
+                v.remove(i);
+            }
+            _ => v.truncate(i),
+        }
+    }
+    v
+}
+
+/// The robot files the daemon and `hikd fit-capsules` read: URDF, SRDF and STL text, mutated
+/// valid files and raw bytes. Each gives a typed error naming the file, or a description whose
+/// use does not panic (an STL's points go through the convex hull and the capsule fit).
+#[test]
+fn arbitrary_urdf_srdf_and_stl_files_give_an_error_or_a_usable_result() {
+    use hik_daemon::collision::fit::{hull, min_volume_capsule, read_stl};
+    use hik_daemon::collision::matrix::parse_srdf;
+    use hik_daemon::model::RobotDescription;
+    let urdf = std::fs::read(hik_tests::repo_root().join("config/robots/reem-like.urdf")).unwrap();
+    let srdf =
+        b"<robot name=\"r\"><disable_collisions link1=\"a\" link2=\"b\" reason=\"Adjacent\"/>\
+                 <disable_collisions link1=\"b\" link2=\"c\" reason=\"Never\"/></robot>"
+            .to_vec();
+    let mut stl = b"solid t\nfacet normal 0 0 1\nouter loop\n".to_vec();
+    for v in ["0 0 0", "1 0 0", "0 1 0", "0 0 1", "1 1 1", "0 1 1"] {
+        stl.extend_from_slice(format!("vertex {v}\n").as_bytes());
+    }
+    stl.extend_from_slice(b"endloop\nendfacet\nendsolid t\n");
+    let dir = hik_tests::TempDir::new("bad-files");
+    let path = dir.path().join("m.stl");
+    let mut r = SplitMix64::new(0xF022_0005);
+    let n = (cases() / 20).max(200);
+    let (mut errors, mut ok) = ([0usize; 3], [0usize; 3]);
+    for case in 0..n {
+        let pick = |r: &mut SplitMix64, valid: &[u8]| {
+            if case % 4 == 0 {
+                {
+                    let len = (r.next_u64() % 300) as usize;
+                    random_bytes(r, len)
+                }
+            } else {
+                mutate(r, valid)
+            }
+        };
+        let u = pick(&mut r, &urdf);
+        match RobotDescription::from_str(&String::from_utf8_lossy(&u), "m.urdf") {
+            Ok(_) => ok[0] += 1,
+            Err(e) => {
+                assert!(e.to_string().contains("m.urdf"), "case {case}: {e}");
+                errors[0] += 1;
+            }
+        }
+        let s = pick(&mut r, &srdf);
+        match parse_srdf(&String::from_utf8_lossy(&s), "m.srdf") {
+            Ok(_) => ok[1] += 1,
+            Err(e) => {
+                assert!(e.to_string().contains("m.srdf"), "case {case}: {e}");
+                errors[1] += 1;
+            }
+        }
+        std::fs::write(&path, pick(&mut r, &stl)).unwrap();
+        match read_stl(&path) {
+            Ok(points) => {
+                ok[2] += 1;
+                assert!(points.iter().all(|p| p.iter().all(|x| x.is_finite())), "case {case}");
+                if hull(&points).is_some() {
+                    let c = min_volume_capsule(&points);
+                    assert!(c.radius.is_finite() && c.a.iter().all(|x| x.is_finite()), "{c:?}");
+                }
+            }
+            Err(e) => {
+                assert!(e.to_string().contains("m.stl"), "case {case}: {e}");
+                errors[2] += 1;
+            }
+        }
+    }
+    eprintln!(
+        "{n} files each: URDF ok/error {}/{}, SRDF {}/{}, STL {}/{}",
+        ok[0], errors[0], ok[1], errors[1], ok[2], errors[2]
+    );
+    assert!(errors.iter().all(|&e| e > n / 10) && ok.iter().all(|&o| o > 0), "{ok:?} {errors:?}");
+}

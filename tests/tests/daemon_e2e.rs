@@ -910,7 +910,7 @@ fn two_clients_changing_tasks_at_once_each_get_their_own_answers_and_a_consisten
         s
     };
     // Each client pushes 6 tasks, then 300 times: moves one of its own to another level, tries
-    // to pop one of the other's (refused), and every 50 rounds pops and re-pushes one of its
+    // to move one of the other's (refused), and every 50 rounds pops and re-pushes one of its
     // own. Every answer must be its own: Ok for its tasks, NotOwner for the other's.
     let barrier = Arc::new(std::sync::Barrier::new(2));
     let ids: Arc<Mutex<[Vec<u32>; 2]>> = Arc::new(Mutex::new([Vec::new(), Vec::new()]));
@@ -932,12 +932,18 @@ fn two_clients_changing_tasks_at_once_each_get_their_own_answers_and_a_consisten
                     let mut u = TaskSpec::zeroed();
                     u.level = round % 4;
                     t.update(mine[i], UPDATE_LEVEL, &u).expect("update my own task");
+                    // Change one of the other's first ids. Ids are slots and are reused: after
+                    // the other popped it, this client's own re-push may have taken it, and then
+                    // the answer must be Ok; otherwise NotOwner (or UnknownTask while free).
                     let other = theirs[(r.next_u64() % theirs.len() as u64) as usize];
-                    match t.pop(other) {
-                        Err(ClientError::Refused { code: ResultCode::NotOwner }) => {}
-                        // The other may just have popped and not yet re-pushed it.
-                        Err(ClientError::Refused { code: ResultCode::UnknownTask }) => {}
-                        other => panic!("client {w}: popping a task of the other: {other:?}"),
+                    let res = t.update(other, UPDATE_LEVEL, &u);
+                    match (mine.contains(&other), res) {
+                        (true, Ok(())) => {}
+                        (false, Err(ClientError::Refused { code: ResultCode::NotOwner })) => {}
+                        (false, Err(ClientError::Refused { code: ResultCode::UnknownTask })) => {}
+                        (own, res) => {
+                            panic!("client {w}: updating task {other} (mine: {own}): {res:?}")
+                        }
                     }
                     if round % 50 == 49 {
                         t.pop(mine[i]).expect("pop my own");

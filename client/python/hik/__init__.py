@@ -171,12 +171,17 @@ def position_task(frame, position, point=(0.0, 0.0, 0.0), gain=1.0, level=0):
 
 
 class Connection:
-    """A connection to one daemon (``prefix``/``robot``); ``owner`` owns the tasks it pushes."""
+    """A connection to one daemon (``prefix``/``robot``); ``owner`` owns the tasks it pushes.
+
+    Its node is the owner node of ``owner`` (``hik-owner/<prefix>/<robot>/<owner>``, as the Rust
+    client's ``TaskClient``): when the connection is closed or the process dies, the daemon pops
+    the tasks it pushed after ``daemon.client-timeout-s`` (unless ``client-tasks = "keep"``)."""
 
     def __init__(self, prefix="hik", robot="reem-like", owner=0x7079):
         iox2.set_log_level_from_env_or(iox2.LogLevel.Error)
         self.prefix, self.robot, self.owner = prefix, robot, owner
-        self.node = iox2.NodeBuilder.new().create(iox2.ServiceType.Ipc)
+        name = iox2.NodeName.new(f"hik-owner/{prefix}/{robot}/{owner:016x}")
+        self.node = iox2.NodeBuilder.new().name(name).create(iox2.ServiceType.Ipc)
         self._ports = {}
 
     def __enter__(self):

@@ -57,6 +57,26 @@ pub fn read_stl(path: &Path) -> Result<Vec<Vector3<f64>>, FitError> {
     let file = path.display().to_string();
     let err = |reason: String| FitError::Mesh { file: file.clone(), reason };
     let data = std::fs::read(path).map_err(|e| err(format!("cannot read: {e}")))?;
+    let out = parse_stl(&data).map_err(err)?;
+    if out.is_empty() {
+        return Err(err("no triangles".into()));
+    }
+    if let Some(i) = out.iter().position(|v| !v.iter().all(|x| x.is_finite())) {
+        return Err(err(format!(
+            "triangle {}: vertex {} is not finite ({}, {}, {})",
+            i / 3 + 1,
+            i % 3 + 1,
+            out[i].x,
+            out[i].y,
+            out[i].z
+        )));
+    }
+    Ok(out)
+}
+
+/// Triangle vertices of STL data, binary or ASCII (see [`read_stl`]); the reason on failure.
+fn parse_stl(data: &[u8]) -> Result<Vec<Vector3<f64>>, String> {
+    let err = |reason: String| reason;
     if data.len() >= 84 {
         let n = u32::from_le_bytes([data[80], data[81], data[82], data[83]]) as usize;
         if data.len() == 84 + 50 * n {
@@ -79,7 +99,7 @@ pub fn read_stl(path: &Path) -> Result<Vec<Vector3<f64>>, FitError> {
             return Ok(out);
         }
     }
-    let text = std::str::from_utf8(&data)
+    let text = std::str::from_utf8(data)
         .map_err(|_| err("neither a binary STL (size mismatch) nor ASCII text".into()))?;
     if !text.trim_start().starts_with("solid") {
         return Err(err("not an STL file (no binary size match, no \"solid\")".into()));

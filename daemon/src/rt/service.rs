@@ -409,4 +409,95 @@ mod tests {
         assert_eq!(ids, vec![0, t8], "the configured task and the untracked one stay");
         assert!(sent.contains(&(t7 as u16, false)) && sent.contains(&(t7b as u16, false)));
     }
+
+    /// Fuzzing of task requests as they arrive from shared memory (every field of the request
+    /// and its spec from random bits, half of them near-valid so that the later checks are
+    /// reached), through `TaskBook::handle` with a ring that is sometimes full: never a panic,
+    /// always a known result code, and the book stays consistent. `HIK_FUZZ_CASES` requests
+    /// (default 20 000; README.md records the larger run).
+    #[test]
+    fn arbitrary_task_requests_get_a_result_code_and_leave_the_book_consistent() {
+        use hik_daemon::solver::problems::SplitMix64;
+        let n: usize =
+            std::env::var("HIK_FUZZ_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(20_000);
+        let mut b = book();
+        b.set_admins(vec![5]);
+        b.set_alive(vec![7]);
+        let mut r = SplitMix64::new(0xF022_0004);
+        let bits_f64 = |r: &mut SplitMix64, sane: bool| {
+            if sane { r.uniform(-2.0, 2.0) } else { f64::from_bits(r.next_u64()) }
+        };
+        let frames = ["arm_left_7_link", "head_2_link", "nope"];
+        let mut codes = std::collections::BTreeMap::<u32, usize>::new();
+        for case in 0..n {
+            let sane = case % 2 == 1;
+            let small = |r: &mut SplitMix64, m: u64| {
+                if sane { (r.next_u64() % m) as u32 } else { r.next_u64() as u32 }
+            };
+            let mut spec = TaskSpec::zeroed();
+            spec.kind = small(&mut r, 10);
+            spec.level = small(&mut r, 9);
+            spec.options = small(&mut r, 4);
+            spec.active = small(&mut r, 2);
+            spec.axes = small(&mut r, 8);
+            spec.joint_count = small(&mut r, 40);
+            spec.gain = if sane { r.uniform(0.0, 20.0) } else { bits_f64(&mut r, false) };
+            if sane {
+                spec.frame = encode_name(frames[(r.next_u64() % 3) as usize]).unwrap();
+                spec.frame2 = encode_name(frames[(r.next_u64() % 3) as usize]).unwrap();
+                spec.orientation = [0.0, 0.0, 0.0, 1.0];
+            } else {
+                for c in spec.frame.iter_mut().chain(spec.frame2.iter_mut()) {
+                    *c = r.next_u64() as u8;
+                }
+                for v in &mut spec.orientation {
+                    *v = bits_f64(&mut r, false);
+                }
+            }
+            for v in spec.point.iter_mut().chain(&mut spec.position).chain(&mut spec.axis) {
+                *v = bits_f64(&mut r, sane);
+            }
+            for k in 0..spec.values.len() {
+                spec.joints[k] = small(&mut r, 40);
+                spec.values[k] = bits_f64(&mut r, sane);
+                spec.lo[k] = bits_f64(&mut r, sane);
+                spec.hi[k] = bits_f64(&mut r, sane);
+                spec.weights[k] = bits_f64(&mut r, sane).abs();
+                spec.feed_forward[k] = bits_f64(&mut r, sane);
+                spec.vertices[k] = [bits_f64(&mut r, sane), bits_f64(&mut r, sane)];
+            }
+            spec.vertex_count = small(&mut r, 12);
+            spec.reserved = r.next_u64() as u32;
+            let mut req = TaskRequest::new(TaskOp::List, 0);
+            // Mostly a known op, so that raw specs reach the task checks too.
+            req.op = if r.u() < 0.8 { 1 + (r.next_u64() % 4) as u32 } else { r.next_u64() as u32 };
+            req.update = r.next_u64() as u32;
+            req.owner = if sane { [0, 5, 7, 8][(r.next_u64() % 4) as usize] } else { r.next_u64() };
+            req.task = small(&mut r, 40);
+            req.reserved = r.next_u64() as u32;
+            req.spec = spec;
+            let full = r.next_u64().is_multiple_of(10);
+            let resp = b.handle(&req, &mut |_| !full);
+            let code = ResultCode::from_u32(resp.code);
+            assert!(code.is_some(), "case {case}: unknown code {}", resp.code);
+            if code == Some(ResultCode::Ok) && req.op == TaskOp::Push as u32 {
+                assert!((resp.task as usize) < b.slots.len(), "case {case}: id {}", resp.task);
+            }
+            *codes.entry(resp.code).or_default() += 1;
+            let list = b.list();
+            let used = b.slots.iter().flatten().count();
+            assert_eq!(list.count as usize, used, "case {case}");
+            assert!(b.slots[0].as_ref().is_some_and(|s| s.owner == 0), "the configured task stays");
+            // Now and then, everything of one owner goes (a client gone) and the book empties.
+            if case.is_multiple_of(997) {
+                let mut expired = Vec::new();
+                b.set_alive(vec![]);
+                let t = Instant::now();
+                b.expire(t, Duration::ZERO, &mut |_| true, &mut expired);
+                b.set_alive(vec![7]);
+            }
+        }
+        eprintln!("{n} task requests, result codes: {codes:?}");
+        assert!(codes.len() >= 8, "too few distinct outcomes: {codes:?}");
+    }
 }
