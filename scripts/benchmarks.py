@@ -87,8 +87,11 @@ def machine():
         "rustc": subprocess.run(["rustc", "--version"], capture_output=True, text=True).stdout.strip(),
         "commit": subprocess.run(["git", "log", "-1", "--format=%h %s"], cwd=ROOT, capture_output=True,
                                  text=True).stdout.strip(),
-        "dirty": bool(subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=ROOT,
-                                     capture_output=True, text=True).stdout.strip()),
+        # Uncommitted changes to what is measured (this script, its template and its output
+        # are not).
+        "dirty": bool(subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", ".",
+                                      ":!scripts/benchmarks.py", ":!docs/benchmarks", ":!BENCHMARKS.md"],
+                                     cwd=ROOT, capture_output=True, text=True).stdout.strip()),
         "date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
     }
 
@@ -319,6 +322,19 @@ def render(a):
         t.append(verdict(max(allocs) == 0, "zero allocations in the cycle (every daemon case)",
                          f"{max(allocs)} (largest)"))
 
+    compute_note, iterations_note = "*(the 1 kHz case was not run)*", "–"
+    d = cases.get("1khz")
+    if d:
+        cp = d["daemon"]["histograms"]["compute"]["stats"]
+        sv = d["daemon"]["histograms"]["solve"]["stats"]
+        p50, p99 = cp["p50_ns"] * 1e-3, cp["p99_ns"] * 1e-3
+        compute_note = (f"in this run p50 {p50:.1f} µs, p99 {p99:.1f} µs"
+                        + (f", {p99 / 60:.2f}× the 60 µs target" if p99 > 60 else ", within the 60 µs target"))
+        by = d["daemon"].get("solver_iterations", {}).get("cycles_by_count") or []
+        tot = max(1, sum(by))
+        over = lambda k: 100.0 * sum(by[k + 1:]) / tot
+        iterations_note = (f"solve p99 {sv['p99_ns'] * 1e-3:.1f} µs; {over(1):.1f} % of the cycles take more "
+                           f"than one solver iteration and {over(4):.1f} % more than four")
     env = "\n".join([
         "| item | value |", "|---|---|",
         f"| CPU | {m['cpu']}, {m['cpus']} CPUs{', AVX-512' if m.get('avx512') else ''}"
@@ -359,6 +375,8 @@ def render(a):
         "plots": "\n\n".join(plots) or "*(no daemon case run)*",
         "daqp": daqp_table,
         "duration": str(m["duration_s"]),
+        "daemon_compute_note": compute_note,
+        "daemon_iterations_note": iterations_note,
     }
     with open(TEMPLATE) as f:
         text = f.read()
