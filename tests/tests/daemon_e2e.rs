@@ -1039,7 +1039,8 @@ fn a_stuck_client_flooding_requests_disturbs_neither_the_others_nor_the_cycle() 
                         if !held.is_empty() {
                             held.remove(0);
                         }
-                        std::thread::yield_now();
+                        // Not a spin: the tests beside this one share the machine's two cores.
+                        std::thread::sleep(Duration::from_micros(20));
                     }
                 }
             }
