@@ -836,7 +836,15 @@ fn a_killed_simulator_means_a_hold_within_3_periods_and_a_new_one_resumes_contro
         });
         sim.kill9();
         let hold = watch_commands(&cmds, Duration::from_secs(5), "hold", check, is_hold);
-        assert!(hold.state_age_cycles <= 3, "round {round}: first hold {hold:?}");
+        // The first hold is the first cycle 3 periods after the last state, not earlier; a
+        // later one only when the cycle before it overran and skipped periods (which it
+        // says), as happens on a loaded 2-core machine.
+        assert!(hold.state_age_cycles >= 3, "round {round}: early hold {hold:?}");
+        assert!(
+            hold.state_age_cycles == 3 || hold.flags & CMD_OVERRUN != 0,
+            "round {round}: first hold {hold:?} is {} periods late with no overrun",
+            hold.state_age_cycles
+        );
         // Still holding a while later (nobody publishes).
         watch_commands(&cmds, Duration::from_secs(5), "holding", check, |c| {
             c.cycle >= hold.cycle + 100
