@@ -280,6 +280,9 @@ impl CyclePorts {
 
 /// The task server of the service thread.
 pub type TaskServer = Server<Ipc, TaskRequest, (), TaskResponse, ()>;
+/// A task request received, its answer not yet sent.
+pub type TaskRequestIn =
+    iceoryx2::active_request::ActiveRequest<Ipc, TaskRequest, (), TaskResponse, ()>;
 
 /// Open or create the tasks request–response service and its server on `node`.
 pub fn task_server(node: &Node<Ipc>, names: &Names) -> Result<TaskServer, IpcError> {

@@ -34,6 +34,8 @@ const EVENTS: usize = 1024;
 const SERVICE_POLL: Duration = Duration::from_micros(500);
 /// How often the service thread lists the task clients' owner nodes.
 const LIVENESS_EVERY: Duration = Duration::from_millis(100);
+/// Shortest interval between two lists of the live nodes made for pushes from unknown owners.
+const RELIST_EVERY: Duration = Duration::from_millis(5);
 
 /// Options of `hikd run` that override the configuration.
 #[derive(Debug, Clone, Default)]
@@ -187,8 +189,10 @@ fn run_inner(opts: &RunOptions, stop: &Arc<AtomicBool>) -> Result<(), String> {
     let client_timeout = robot.config.daemon.client_timeout;
     let mut expired = Vec::new();
     let mut last_liveness = Instant::now() - LIVENESS_EVERY;
-    let (mut undelivered, mut last_undelivered_log) =
-        (0u64, Instant::now() - Duration::from_secs(2));
+    let mut undelivered = Undelivered { count: 0, logged: Instant::now() - Duration::from_secs(2) };
+    let mut last_list = Instant::now() - RELIST_EVERY;
+    // At most max_clients × max_active_requests_per_client (ipc::task_server) wait here.
+    let mut deferred = Vec::with_capacity(64);
     let mut change_tx = change_tx;
     info!(
         robot = %names.robot,
@@ -218,6 +222,7 @@ fn run_inner(opts: &RunOptions, stop: &Arc<AtomicBool>) -> Result<(), String> {
                 Ok(alive) => book.set_alive(alive),
                 Err(e) => warn!("client liveness: {e}"),
             }
+            last_list = Instant::now();
             book.expire(Instant::now(), timeout, &mut |c| change_tx.push(c).is_ok(), &mut expired);
             for e in expired.drain(..) {
                 warn!(task = e.task, owner = e.owner, "task popped: its client is gone");
@@ -225,38 +230,39 @@ fn run_inner(opts: &RunOptions, stop: &Arc<AtomicBool>) -> Result<(), String> {
             }
             last_liveness = Instant::now();
         }
-        // Task requests.
+        // Task requests. A push from an owner not in the last list of live nodes waits (with
+        // every request after it, to keep their order) for the next list, made at most every
+        // RELIST_EVERY: its owner node was up before it sent the request, so a list made after
+        // the request arrived shows it, and a flood of pushes from unknown owners costs one
+        // list per RELIST_EVERY, not one per request.
         loop {
             match server.receive() {
                 Ok(Some(active)) => {
-                    if client_timeout.is_some()
-                        && active.op == hik_shm_types::TaskOp::Push as u32
-                        && !book.is_alive(active.owner)
+                    if !deferred.is_empty()
+                        || client_timeout.is_some()
+                            && active.op == hik_shm_types::TaskOp::Push as u32
+                            && !book.is_alive(active.owner)
                     {
-                        // A client new since the last list: is its owner node up?
-                        if let Ok(alive) = ipc::alive_owners(&cfg, &names) {
-                            book.set_alive(alive);
-                        }
+                        deferred.push(active);
+                        continue;
                     }
-                    let resp = book.handle(&active, &mut |c| change_tx.push(c).is_ok());
-                    if resp.code != 0 {
-                        shared.rejected_requests.fetch_add(1, Ordering::Relaxed);
-                    }
-                    if let Err(e) = active.send_copy(resp) {
-                        // A client that stops reading: counted, logged once a second.
-                        undelivered += 1;
-                        if last_undelivered_log.elapsed() >= Duration::from_secs(1) {
-                            warn!(count = undelivered, "task responses not delivered: {e:?}");
-                            undelivered = 0;
-                            last_undelivered_log = Instant::now();
-                        }
-                    }
+                    answer(&active, &mut book, &mut change_tx, &shared, &mut undelivered);
                 }
                 Ok(None) => break,
                 Err(e) => {
                     warn!("task request receive failed: {e:?}");
                     break;
                 }
+            }
+        }
+        if !deferred.is_empty() && last_list.elapsed() >= RELIST_EVERY {
+            match ipc::alive_owners(&cfg, &names) {
+                Ok(alive) => book.set_alive(alive),
+                Err(e) => warn!("client liveness: {e}"),
+            }
+            last_list = Instant::now();
+            for active in deferred.drain(..) {
+                answer(&active, &mut book, &mut change_tx, &shared, &mut undelivered);
             }
         }
         // Old tasks back from the cycle: dropped here, off the real-time thread.
@@ -352,6 +358,34 @@ fn run_inner(opts: &RunOptions, stop: &Arc<AtomicBool>) -> Result<(), String> {
         None => {
             info!("stopped; shared-memory resources removed");
             Ok(())
+        }
+    }
+}
+
+/// Task responses a client did not take (it stopped reading), logged once a second.
+struct Undelivered {
+    count: u64,
+    logged: Instant,
+}
+
+/// Handle one task request and send its answer.
+fn answer(
+    active: &ipc::TaskRequestIn,
+    book: &mut service::TaskBook,
+    change_tx: &mut rtrb::Producer<Change>,
+    shared: &Shared,
+    undelivered: &mut Undelivered,
+) {
+    let resp = book.handle(active, &mut |c| change_tx.push(c).is_ok());
+    if resp.code != 0 {
+        shared.rejected_requests.fetch_add(1, Ordering::Relaxed);
+    }
+    if let Err(e) = active.send_copy(resp) {
+        undelivered.count += 1;
+        if undelivered.logged.elapsed() >= Duration::from_secs(1) {
+            warn!(count = undelivered.count, "task responses not delivered: {e:?}");
+            undelivered.count = 0;
+            undelivered.logged = Instant::now();
         }
     }
 }
