@@ -194,6 +194,11 @@ fn daemon_section_defaults_names_and_refusals() {
     assert_eq!((r.daemon.priority, r.daemon.stale_after_periods), (80, 2));
     assert_eq!(r.daemon.status_every, 20, "50 Hz status at 1 kHz");
     assert!(r.daemon.lock_memory && r.daemon.cpus.is_empty());
+    assert!(r.daemon.admins.is_empty());
+    assert_eq!(r.daemon.client_timeout, Some(std::time::Duration::from_millis(500)));
+    let keep = parse_str("[daemon]\nclient-tasks = \"keep\"\nadmins = [7]\n", "k.toml").unwrap();
+    let k = resolve(&keep, "k.toml", &facts()).expect("resolves");
+    assert_eq!((k.daemon.client_timeout, k.daemon.admins), (None, vec![7]));
     let b = resolve(&ok, "builtin:reem-like", &facts()).expect("resolves");
     assert_eq!(b.daemon.name, "reem-like");
     let slow = parse_str("rate-hz = 100.0\n[daemon]\nstatus-rate-hz = 100.0\n", "s.toml").unwrap();
@@ -206,6 +211,8 @@ priority = 120
 cpus = [0, 5000]
 stale-after-periods = 0
 status-rate-hz = 5000.0
+admins = [3, 0]
+client-timeout-s = -1.0
 "#;
     let f = parse_str(text, "bad.toml").expect("parses");
     let errs = resolve(&f, "bad.toml", &facts()).expect_err("refused").0;
@@ -217,8 +224,24 @@ status-rate-hz = 5000.0
         "daemon.cpus",
         "daemon.stale-after-periods",
         "daemon.status-rate-hz",
+        "daemon.admins",
+        "daemon.client-timeout-s",
     ] {
         assert!(keys.contains(&k), "no error at {k}: {keys:?}");
+    }
+    // Not a number of seconds, or not a known policy: refused by the parser, at the key.
+    for (text, key) in [
+        ("[daemon]\nclient-timeout-s = inf\n", "client-timeout-s"),
+        ("[daemon]\nclient-tasks = \"forget\"\n", "client-tasks"),
+        ("[daemon]\nadmins = [-1]\n", "admins"),
+    ] {
+        match parse_str(text, "p.toml") {
+            Err(e) => assert!(e.to_string().contains(key), "{text}: {e}"),
+            Ok(f) => {
+                let errs = resolve(&f, "p.toml", &facts()).expect_err(text).0;
+                assert_eq!(errs[0].key, format!("daemon.{key}"), "{text}");
+            }
+        }
     }
     let big = parse_str("[control]\nmax-tasks = 65\n", "t.toml").unwrap();
     let errs = resolve(&big, "t.toml", &facts()).expect_err("beyond the message size").0;
