@@ -210,16 +210,7 @@ fn write_config(a: &BenchArgs, dir: &Path) -> Result<PathBuf, ClientError> {
                     root.display()
                 ))
             })?;
-            let merge = [
-                "arm_left_7_link",
-                "arm_right_7_link",
-                "gripper_left_base_link",
-                "gripper_right_base_link",
-            ];
-            let opts = hik_daemon::offline::fit::FitOptions {
-                merge_into: merge.iter().map(|s| s.to_string()).collect(),
-                ..Default::default()
-            };
+            let opts = hik_daemon::offline::fit::FitOptions::talos_upper_body();
             let fitted =
                 hik_daemon::offline::fit::run(&urdf, &opts).map_err(|e| err(e.to_string()))?;
             let head = format!(

@@ -46,18 +46,8 @@ fn talos() -> Option<(LoadedRobot, Vec<SelfPair>)> {
         eprintln!("skipping TALOS benchmarks: {} not found", urdf.display());
         return None;
     }
-    // Each gripper merged into one hand body (on its base link) and the wrist F/T links into
-    // arm_7, as in NOTES.md §6.7: 22 bodies.
-    let merge = [
-        "arm_left_7_link",
-        "arm_right_7_link",
-        "gripper_left_base_link",
-        "gripper_right_base_link",
-    ];
-    let opts = hik_daemon::offline::fit::FitOptions {
-        merge_into: merge.iter().map(|s| s.to_string()).collect(),
-        ..Default::default()
-    };
+    // 22 bodies (NOTES.md §6.7).
+    let opts = hik_daemon::offline::fit::FitOptions::talos_upper_body();
     let fitted = hik_daemon::offline::fit::run(&urdf, &opts).expect("fit");
     let dir = std::env::temp_dir().join(format!("hik-bench-talos-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temp dir");

@@ -26,6 +26,21 @@ pub struct FitOptions {
     pub merge_into: Vec<String>,
 }
 
+impl FitOptions {
+    /// The options that fit the TALOS upper body of ../shared as NOTES.md §6.7 does: each
+    /// gripper merged into one hand body on its base link and the wrist F/T links into
+    /// `arm_*_7_link`, 22 bodies in all.
+    pub fn talos_upper_body() -> Self {
+        let merge = [
+            "arm_left_7_link",
+            "arm_right_7_link",
+            "gripper_left_base_link",
+            "gripper_right_base_link",
+        ];
+        Self { merge_into: merge.iter().map(|s| s.to_string()).collect(), ..Self::default() }
+    }
+}
+
 /// One fitted link.
 #[derive(Debug, Clone)]
 pub struct FittedLink {
