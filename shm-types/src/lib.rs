@@ -78,6 +78,10 @@ pub enum Channel {
 }
 
 impl Channel {
+    /// Every channel of a daemon.
+    pub const ALL: [Self; 5] =
+        [Self::JointState, Self::Command, Self::Tasks, Self::Obstacles, Self::Status];
+
     /// The last component of the service name.
     pub const fn suffix(self) -> &'static str {
         match self {

@@ -25,14 +25,16 @@ pub fn shared_dir() -> Option<PathBuf> {
 pub fn shared_or_skip(test: &str) -> Option<PathBuf> {
     let d = shared_dir();
     if d.is_none() {
-        // Written past the test harness's output capture, so that the skip is always visible.
-        use std::io::Write as _;
-        let _ = writeln!(
-            std::io::stderr(),
-            "SKIPPED {test}: ../shared (reference vectors and robots) is absent; set HIK_SHARED_DIR"
-        );
+        skip(test, "../shared (reference vectors and robots) is absent; set HIK_SHARED_DIR");
     }
     d
+}
+
+/// Say that `test` is skipped, and why, where it is always seen (past the harness's output
+/// capture; scripts/test.sh counts these lines).
+pub fn skip(test: &str, why: &str) {
+    use std::io::Write as _;
+    let _ = writeln!(std::io::stderr(), "SKIPPED {test}: {why}");
 }
 
 /// Path of the `hikd` binary of the profile these tests were built with, built if needed.

@@ -854,6 +854,117 @@ fn a_killed_simulator_means_a_hold_within_3_periods_and_a_new_one_resumes_contro
     assert!(st.success(), "hikd exit {st}: {err}");
 }
 
+/// A service under the daemon's name with other types (a foreign program, or a client of
+/// another protocol version): while its program runs, hikd refuses to start and says why;
+/// killed, it is no obstacle, both after iceoryx2's dead-node cleanup and in the state of
+/// eclipse-iceoryx/iceoryx2#1584 (a static configuration no node refers to: made here by
+/// removing the killed program's node directory, the part a SIGKILL at the wrong moment
+/// leaves out).
+#[test]
+fn a_service_of_other_types_blocks_a_start_only_while_its_program_runs() {
+    use std::io::BufRead as _;
+    for orphan in [false, true] {
+        let prefix = prefix(if orphan { "orphan" } else { "foreign" });
+        let mut foreign = Process::new(env!("CARGO_BIN_EXE_hik-foreign-service"))
+            .arg(service_name(&prefix, ROBOT, Channel::Status))
+            .stdout(Stdio::piped())
+            .spawn()
+            .expect("start the foreign program");
+        let mut line = String::new();
+        std::io::BufReader::new(foreign.stdout.take().unwrap()).read_line(&mut line).unwrap();
+        let (nodes, id) = line
+            .trim()
+            .strip_prefix("ready ")
+            .and_then(|r| r.split_once(' '))
+            .map(|(n, i)| (n.to_owned(), i.to_owned()))
+            .expect("ready line");
+        // Alive: refused, with the reason and what to do.
+        let out = Process::new(hik_tests::hikd())
+            .args(["run", "--prefix", &prefix, "--priority", "0", "--duration", "30"])
+            .output()
+            .expect("run hikd");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{err}");
+        assert!(err.contains("IncompatibleTypes") && err.contains("another --prefix"), "{err}");
+        // Killed without a chance to clean up (and, for #1584, its node's files gone).
+        Process::new("kill").args(["-KILL", &foreign.id().to_string()]).status().unwrap();
+        let _ = foreign.wait();
+        if orphan {
+            // Its directory and its monitor files.
+            let mut gone = 0;
+            for e in std::fs::read_dir(&nodes).expect("node directory").flatten() {
+                if e.file_name().to_string_lossy().contains(id.as_str()) {
+                    let p = e.path();
+                    let r = if p.is_dir() {
+                        std::fs::remove_dir_all(&p)
+                    } else {
+                        std::fs::remove_file(&p)
+                    };
+                    r.expect("remove a file of the killed node");
+                    gone += 1;
+                }
+            }
+            assert!(gone > 0, "no file of node {id} in {nodes}");
+        }
+        let mut d = Daemon::start_other(&prefix);
+        let (c, _t, _s) = d.connect();
+        let _sim = Sim::start(&prefix, velocity_limits());
+        let cmds = c.command_subscriber().expect("command subscriber");
+        watch_commands(
+            &cmds,
+            Duration::from_secs(60),
+            "commanding",
+            |_| {},
+            |c| c.flags & CMD_HOLD == 0,
+        );
+        let (st, err) = d.terminate();
+        assert!(st.success(), "hikd exit {st}: {err}");
+        assert_eq!(err.contains("removed an orphaned iceoryx2 service"), orphan, "{err}");
+    }
+}
+
+/// eclipse-iceoryx/iceoryx2#862: the leftovers of a killed daemon belong to its user, and
+/// another user cannot remove them. A hikd started by that other user stops at once with
+/// the reason and what to do (exit code 1), and hangs, crashes or touches nothing. Needs root
+/// (to run as `nobody`) and `setpriv`; skipped with a message otherwise.
+#[test]
+fn another_users_leftovers_are_refused_with_the_reason() {
+    let root = Process::new("id").arg("-u").output().is_ok_and(|o| o.stdout == b"0\n");
+    let as_nobody = || {
+        let mut p = Process::new("setpriv");
+        p.args(["--reuid=nobody", "--regid=nogroup", "--clear-groups"]).arg(hik_tests::hikd());
+        p
+    };
+    // `nobody` must be able to run the binary where this checkout is.
+    let runs = root && as_nobody().arg("--version").output().is_ok_and(|o| o.status.success());
+    if !runs {
+        hik_tests::skip(
+            "another_users_leftovers_are_refused_with_the_reason",
+            "needs root, setpriv and a hikd binary that user nobody may run",
+        );
+        return;
+    }
+    let prefix = prefix("user");
+    let mut first = Daemon::start_other(&prefix);
+    let _ = first.connect();
+    first.signal("-KILL");
+    let _ = first.child.wait();
+    let start = Instant::now();
+    let out = as_nobody()
+        .args(["run", "--prefix", &prefix, "--priority", "0", "--duration", "30"])
+        .output()
+        .expect("run hikd as nobody");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(start.elapsed() < Duration::from_secs(25), "it did not stop at once: {err}");
+    assert!(err.contains("InsufficientPermissions") && err.contains("another user"), "{err}");
+    // The owner's next start cleans up and runs.
+    let mut again = Daemon::start_other(&prefix);
+    let _ = again.connect();
+    let (st, err) = again.terminate();
+    assert!(st.success(), "hikd exit {st}: {err}");
+}
+
 #[test]
 fn the_tasks_of_a_killed_client_are_popped_after_the_timeout_or_kept_by_config() {
     for keep in [false, true] {

@@ -78,11 +78,16 @@ impl Names {
     }
 }
 
-/// What to check for the iceoryx2 errors that come from files of another user.
+/// What to check for the iceoryx2 errors that come from files of another user, or from a
+/// service of the same name with other types.
 fn hint(detail: &str) -> &'static str {
     if detail.contains("InsufficientPermissions") || detail == "InternalError" {
         " (iceoryx2 keeps its files in /tmp/iceoryx2 and /dev/shm/iox2_*: if another user \
          created them, run hikd and its clients as that user or in its group)"
+    } else if detail.contains("Incompatible") {
+        " (a running program holds this service name with other message types or settings: \
+         a client of another hik protocol version, or a program that is not hik's; stop it, or \
+         start hikd with another --prefix)"
     } else {
         ""
     }
@@ -141,6 +146,54 @@ pub fn claim(cfg: &Config, names: &Names) -> Result<usize, IpcError> {
         }
     }
     Ok(cleaned)
+}
+
+/// Remove the static configurations of the robot's services that no node is attached to,
+/// and return their names. Such a file survives a SIGKILL at the wrong moment and iceoryx2's
+/// dead-node cleanup (eclipse-iceoryx/iceoryx2#1584); when its types differ from the
+/// daemon's (another protocol version, a foreign program killed), every later start fails
+/// with `IncompatibleTypes`. Call it only while holding the names (after [`claim`]): hik's
+/// clients open services and never create them, so a configuration without a node is an
+/// orphan. A service with a node attached (alive, or another user's) is left alone.
+pub fn remove_orphaned_services(cfg: &Config, names: &Names) -> Result<Vec<String>, IpcError> {
+    use iceoryx2::service::Service as _;
+    use iceoryx2::service::messaging_pattern::MessagingPattern;
+    let mut removed = Vec::new();
+    for c in Channel::ALL {
+        let (s, n) = service_name_of(names, c)?;
+        let pattern = if c == Channel::Tasks {
+            MessagingPattern::RequestResponse
+        } else {
+            MessagingPattern::PublishSubscribe
+        };
+        let Some(d) = Ipc::details(&n, cfg, pattern).map_err(|e| err("reading service", &s, e))?
+        else {
+            continue;
+        };
+        let attached = d
+            .dynamic_details
+            .as_ref()
+            .is_some_and(|dd| dd.nodes.iter().any(|node| !matches!(node, NodeState::Dead(_))));
+        if attached {
+            continue;
+        }
+        let g = &cfg.global;
+        let file = format!(
+            "{}/{}{}{}",
+            g.service_dir(),
+            g.prefix,
+            d.static_details.service_hash().as_str(),
+            g.service.static_config_storage_suffix
+        );
+        match std::fs::remove_file(&file) {
+            Ok(()) => removed.push(s),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+            Err(e) => {
+                return Err(err("removing the orphaned static configuration", &s, (file, e)));
+            }
+        }
+    }
+    Ok(removed)
 }
 
 /// Owner tokens of the live owner nodes of `names`' robot (task clients that are running).

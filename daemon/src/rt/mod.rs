@@ -111,6 +111,9 @@ fn run_inner(opts: &RunOptions, stop: &Arc<AtomicBool>) -> Result<(), String> {
     if cleaned > 0 {
         info!(cleaned, "removed the shared-memory resources of dead iceoryx2 nodes");
     }
+    for service in ipc::remove_orphaned_services(&cfg, &names).map_err(|e| e.to_string())? {
+        warn!(%service, "removed an orphaned iceoryx2 service configuration (no node attached)");
+    }
     let main_node = ipc::node(&cfg, &names.main_node()).map_err(|e| e.to_string())?;
 
     let ctl = Controller::from_robot(&robot).map_err(|e| format!("collision model: {e}"))?;
