@@ -872,12 +872,8 @@ fn a_service_of_other_types_blocks_a_start_only_while_its_program_runs() {
             .expect("start the foreign program");
         let mut line = String::new();
         std::io::BufReader::new(foreign.stdout.take().unwrap()).read_line(&mut line).unwrap();
-        let (nodes, id) = line
-            .trim()
-            .strip_prefix("ready ")
-            .and_then(|r| r.split_once(' '))
-            .map(|(n, i)| (n.to_owned(), i.to_owned()))
-            .expect("ready line");
+        let ready: Vec<String> = line.split_whitespace().map(str::to_owned).collect();
+        let [_, nodes, id, publisher] = &ready[..] else { panic!("ready line: {line}") };
         // Alive: refused, with the reason and what to do.
         let out = Process::new(hik_tests::hikd())
             .args(["run", "--prefix", &prefix, "--priority", "0", "--duration", "30"])
@@ -892,7 +888,7 @@ fn a_service_of_other_types_blocks_a_start_only_while_its_program_runs() {
         if orphan {
             // Its directory and its monitor files.
             let mut gone = 0;
-            for e in std::fs::read_dir(&nodes).expect("node directory").flatten() {
+            for e in std::fs::read_dir(nodes).expect("node directory").flatten() {
                 if e.file_name().to_string_lossy().contains(id.as_str()) {
                     let p = e.path();
                     let r = if p.is_dir() {
@@ -920,6 +916,14 @@ fn a_service_of_other_types_blocks_a_start_only_while_its_program_runs() {
         let (st, err) = d.terminate();
         assert!(st.success(), "hikd exit {st}: {err}");
         assert_eq!(err.contains("removed an orphaned iceoryx2 service"), orphan, "{err}");
+        if orphan {
+            // The data segment of the killed publisher, lost with its node's files.
+            for e in std::fs::read_dir("/dev/shm").into_iter().flatten().flatten() {
+                if e.file_name().to_string_lossy().ends_with(&format!("_{publisher}.data")) {
+                    let _ = std::fs::remove_file(e.path());
+                }
+            }
+        }
     }
 }
 

@@ -1,5 +1,5 @@
 //! Test helper: holds a publish–subscribe service of another payload type (`u64`) at the
-//! service name given, prints `ready NODES-DIRECTORY NODE-ID`, and waits to be killed. The end-to-end tests use it for
+//! service name given, prints `ready NODES-DIRECTORY NODE-ID PUBLISHER-ID`, and waits to be killed. The end-to-end tests use it for
 //! a foreign program squatting on hik's names and, killed with SIGKILL, for the orphaned static
 //! service configuration of eclipse-iceoryx/iceoryx2#1584.
 
@@ -19,7 +19,7 @@ fn main() {
     let publisher = service.publisher_builder().create().expect("publisher");
     let _ = publisher.send_copy(7);
     let nodes = Config::global_config().global.node_dir();
-    println!("ready {nodes} {}", node.id().value());
+    println!("ready {nodes} {} {}", node.id().value(), publisher.id().value());
     loop {
         std::thread::sleep(std::time::Duration::from_secs(1));
     }
