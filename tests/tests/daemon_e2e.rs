@@ -724,11 +724,19 @@ fn the_2014_rate_of_100_hz_works_and_sigint_stops_it() {
     std::thread::sleep(Duration::from_millis(1500));
     let seen = sim.seen_since(mark);
     assert!(seen.len() >= 50, "{} commands in 1.5 s at 100 Hz", seen.len());
-    // Absolute deadlines: over the run, the daemon's own stamps advance 10 ms per cycle
-    // (jitter does not accumulate), whatever the wake-up latency of single cycles.
-    let (a, b) = (seen[0], seen[seen.len() - 1]);
-    let period = (b.stamp_ns - a.stamp_ns) as f64 / (b.cycle - a.cycle) as f64;
-    assert!((period - 1e7).abs() < 5e5, "mean period {period} ns");
+    // Absolute deadlines: the daemon's own wake-up stamps advance 10 ms per cycle (jitter does
+    // not accumulate). The median over pairs half the run apart, so that a late wake-up of
+    // this loaded machine at either end of one pair does not decide it.
+    let half = seen.len() / 2;
+    let mut periods: Vec<f64> = (0..seen.len() - half)
+        .map(|i| {
+            let (a, b) = (seen[i], seen[i + half]);
+            (b.stamp_ns - a.stamp_ns) as f64 / (b.cycle - a.cycle) as f64
+        })
+        .collect();
+    periods.sort_by(f64::total_cmp);
+    let period = periods[periods.len() / 2];
+    assert!((period - 1e7).abs() < 5e5, "median period {period} ns");
     assert!(seen.iter().all(|c| c.finite && c.flags & CMD_NOT_OK == 0 || c.age > 2), "{seen:?}");
     drop(sim);
     drop(tasks);
