@@ -266,6 +266,15 @@ impl Drop for Stop {
     }
 }
 
+/// `hikd` next to this executable (`cargo build --release --bins` puts both there).
+pub(crate) fn hikd_beside() -> Result<PathBuf, ClientError> {
+    let hikd = std::env::current_exe().map_err(|e| err(e.to_string()))?.with_file_name("hikd");
+    if !hikd.exists() {
+        return Err(err(format!("{} not found: cargo build --release --bins", hikd.display())));
+    }
+    Ok(hikd)
+}
+
 /// `hikd run` as a child process (killed on drop), logging to `log`, writing `report` at its
 /// clean stop.
 #[allow(clippy::too_many_arguments)]
@@ -320,10 +329,7 @@ pub fn run(a: &BenchArgs) -> Result<(), ClientError> {
     }
     let io = |e: std::io::Error| err(e.to_string());
     std::fs::create_dir_all(&a.out).map_err(io)?;
-    let hikd = std::env::current_exe().map_err(io)?.with_file_name("hikd");
-    if !hikd.exists() {
-        return Err(err(format!("{} not found: cargo build --release --bins", hikd.display())));
-    }
+    let hikd = hikd_beside()?;
     let config = write_config(a, &a.out.join("config"))?;
     let name = a.robot.clone();
     let model = hik_daemon::setup::load(&hik_config::ConfigSource::File(config.clone()))

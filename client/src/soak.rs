@@ -15,7 +15,7 @@ use std::time::{Duration, Instant};
 use hik_client::shm::{ObstacleMsg, ObstacleSet, ResultCode, ShapeCode};
 use hik_client::{ClientError, Task};
 
-use crate::bench::{connect, err, hist, robot, start_daemon};
+use crate::bench::{connect, err, hikd_beside, hist, robot, start_daemon};
 
 /// Options of the soak run.
 pub struct SoakArgs {
@@ -50,10 +50,7 @@ pub fn run(a: &SoakArgs) -> Result<(), ClientError> {
     }
     let io = |e: std::io::Error| err(e.to_string());
     std::fs::create_dir_all(&a.out).map_err(io)?;
-    let hikd = std::env::current_exe().map_err(io)?.with_file_name("hikd");
-    if !hikd.exists() {
-        return Err(err(format!("{} not found: cargo build --release --bins", hikd.display())));
-    }
+    let hikd = hikd_beside()?;
     // The embedded default robot, as shipped.
     let r = hik_client::builtin::ROBOTS
         .iter()

@@ -1,7 +1,8 @@
 //! Test helper: holds a publish–subscribe service of another payload type (`u64`) at the
-//! service name given, prints `ready NODES-DIRECTORY NODE-ID PUBLISHER-ID`, and waits to be killed. The end-to-end tests use it for
-//! a foreign program squatting on hik's names and, killed with SIGKILL, for the orphaned static
-//! service configuration of eclipse-iceoryx/iceoryx2#1584.
+//! service name given, prints `ready NODES-DIRECTORY NODE-ID PUBLISHER-ID`, and waits to be
+//! killed. The end-to-end tests use it for a foreign program squatting on hik's names and,
+//! killed with SIGKILL, for the orphaned static service configuration of
+//! eclipse-iceoryx/iceoryx2#1584.
 
 use iceoryx2::prelude::*;
 
