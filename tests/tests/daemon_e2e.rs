@@ -862,6 +862,19 @@ fn a_killed_simulator_means_a_hold_within_3_periods_and_a_new_one_resumes_contro
     assert!(st.success(), "hikd exit {st}: {err}");
 }
 
+/// `hikd run` (by `cmd`, the hikd binary or a wrapper around it) for `prefix`, which must stop
+/// by itself with exit code 1, a refusal at start-up (a daemon that ran instead would stop
+/// after 30 s with 0); its log.
+fn refused_start(mut cmd: Process, prefix: &str) -> String {
+    let out = cmd
+        .args(["run", "--prefix", prefix, "--priority", "0", "--duration", "30"])
+        .output()
+        .expect("run hikd");
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    err
+}
+
 /// A service under the daemon's name with other types (a foreign program, or a client of
 /// another protocol version): while its program runs, hikd refuses to start and says why;
 /// killed, it is no obstacle, both after iceoryx2's dead-node cleanup and in the state of
@@ -883,12 +896,7 @@ fn a_service_of_other_types_blocks_a_start_only_while_its_program_runs() {
         let ready: Vec<String> = line.split_whitespace().map(str::to_owned).collect();
         let [_, nodes, id, publisher] = &ready[..] else { panic!("ready line: {line}") };
         // Alive: refused, with the reason and what to do.
-        let out = Process::new(hik_tests::hikd())
-            .args(["run", "--prefix", &prefix, "--priority", "0", "--duration", "30"])
-            .output()
-            .expect("run hikd");
-        let err = String::from_utf8_lossy(&out.stderr);
-        assert_eq!(out.status.code(), Some(1), "{err}");
+        let err = refused_start(Process::new(hik_tests::hikd()), &prefix);
         assert!(err.contains("IncompatibleTypes") && err.contains("another --prefix"), "{err}");
         // Killed without a chance to clean up (and, for #1584, its node's files gone).
         Process::new("kill").args(["-KILL", &foreign.id().to_string()]).status().unwrap();
@@ -961,14 +969,7 @@ fn another_users_leftovers_are_refused_with_the_reason() {
     let _ = first.connect();
     first.signal("-KILL");
     let _ = first.child.wait();
-    let start = Instant::now();
-    let out = as_nobody()
-        .args(["run", "--prefix", &prefix, "--priority", "0", "--duration", "30"])
-        .output()
-        .expect("run hikd as nobody");
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(1), "{err}");
-    assert!(start.elapsed() < Duration::from_secs(25), "it did not stop at once: {err}");
+    let err = refused_start(as_nobody(), &prefix);
     assert!(err.contains("InsufficientPermissions") && err.contains("another user"), "{err}");
     // The owner's next start cleans up and runs.
     let mut again = Daemon::start_other(&prefix);
