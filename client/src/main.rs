@@ -626,7 +626,9 @@ pub(crate) fn render(prefix: &str, robot: &str, s: &Status) -> String {
         o,
         "solver: {} iterations, {}; fallbacks {}; cycle allocations {} (connection set-up {})",
         s.solver_iterations,
-        ["optimal", "iteration cap", "invalid input"].get(s.solver_status as usize).unwrap_or(&"?"),
+        ["optimal", "iteration cap", "invalid input", "suboptimal"]
+            .get(s.solver_status as usize)
+            .unwrap_or(&"?"),
         s.solver_fallbacks,
         s.cycle_allocations,
         s.connection_allocations

@@ -222,13 +222,19 @@ impl CollisionMatrixFile {
     }
 }
 
+/// Damping η of unmet client levels (`control.task-damping`), in the units of a task row (m/rad
+/// for a position task): against the arms' Jacobians (singular values 0.2–0.6 m/rad) it keeps a
+/// level pressed against a collision row, a joint limit or a higher task to bounded, smooth
+/// velocities at 100 Hz to 4 kHz (BENCHMARKS.md, docs/scenarios); 0.03 chattered.
+pub const DEFAULT_TASK_DAMPING: f64 = 0.3;
+
 /// `[control]`: the stack around the clients' tasks.
 ///
 /// ```toml
 /// [control]
 /// max-tasks = 32            # task slots (32 to 64; configured tasks take the first ones)
 /// posture-gain = 1.0        # [1/s]: the lowest level, q̇ = gain (q_ref − q)
-/// task-damping = 0.03       # η of client levels of equality tasks (0: exact least squares)
+/// task-damping = 0.3        # η of unmet client levels of equality tasks (0: exact least squares)
 ///
 /// [control.posture]         # reference joint positions [rad | m]; default 0 clamped into
 /// arm_left_4_joint = -0.5   # the limits
@@ -243,7 +249,8 @@ pub struct ControlSection {
     pub posture_gain: f64,
     /// Posture reference by controlled joint name \[rad | m\].
     pub posture: std::collections::BTreeMap<String, f64>,
-    /// Damping η of client levels of equality tasks (0: exact). Default 0.03.
+    /// Damping η of client levels of equality tasks that cannot be met (0: exact), applied in
+    /// full from 10 % unmet, not at all below 2 %. Default [`DEFAULT_TASK_DAMPING`].
     pub task_damping: f64,
     /// Client levels kept free of client tasks (levels of configured tasks are reserved too).
     pub reserved_levels: Vec<u32>,
@@ -257,7 +264,7 @@ impl Default for ControlSection {
             max_tasks: 32,
             posture_gain: 1.0,
             posture: Default::default(),
-            task_damping: 0.03,
+            task_damping: DEFAULT_TASK_DAMPING,
             reserved_levels: Vec::new(),
             task: Vec::new(),
         }

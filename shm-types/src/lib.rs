@@ -752,7 +752,8 @@ pub struct Status {
     pub flags: u32,
     /// Solver iterations of the last cycle.
     pub solver_iterations: u32,
-    /// 0 optimal, 1 iteration cap (best iterate used), 2 invalid input.
+    /// 0 optimal, 1 iteration cap (best iterate used), 2 invalid input, 3 suboptimal (the final
+    /// check refused a certificate; best iterate used). The codes of `hik_daemon::solver::SolveStatus`.
     pub solver_status: u32,
     /// Collision rows in use in the last cycle.
     pub collision_rows: u32,

@@ -1,5 +1,6 @@
 //! Shared helpers of hik's end-to-end and conformance tests: where the shared reference data
-//! is, how to run `hikd`, and a counting allocator.
+//! is, how to run `hikd`, a counting allocator, and an independent check of lexicographic
+//! optimality.
 #![allow(clippy::print_stderr)]
 
 use std::path::{Path, PathBuf};
@@ -7,6 +8,7 @@ use std::process::{Command, Output};
 use std::sync::OnceLock;
 
 pub mod alloc;
+pub mod lexcheck;
 
 /// The repository root (the directory of the workspace `Cargo.toml`).
 pub fn repo_root() -> PathBuf {

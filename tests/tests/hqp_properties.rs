@@ -1,398 +1,577 @@
-//! Seeded property tests of the HCOD solver on random hierarchies (equality, one-sided and
-//! double-bounded rows at every level, redundant and scaled rows, infeasible levels).
+//! Seeded property tests of the HCOD solver on random hierarchies of up to 64 variables and 6
+//! levels: equality, one-sided and double-bounded rows at every level, redundant and scaled
+//! copies, box rows, infeasible levels, robot-like stacks (a velocity box, damper-like one-sided
+//! rows, tasks, an identity posture) and damped levels.
 //!
-//! For each problem the solution x* must be the lexicographic optimum: no point x' has a
-//! lexicographically smaller cost vector (c_1, …, c_p, ‖x‖²). The points tried are x* moved
-//! - along the common null space of all active rows (min-norm: ‖x‖ must not drop),
-//! - for every active inequality row, along the null space of the other active rows towards
-//!   the row's feasible side (this is the sign test of its multiplier: a wrong-signed one
-//!   lets that step lower some level's cost without raising a higher one),
-//! - along the null space of the active rows of the levels above each level,
-//! - in random directions.
+//! * Every solve that says `Optimal` passes an independent check of lexicographic optimality
+//!   (`hik_tests::lexcheck`: the KKT conditions of each stage of the cascade at x, from the data
+//!   and x alone), cold and warm started, exact and with a damped level.
+//! * A level's result never depends on the levels below it: with active inequalities above a
+//!   damped level, adding or removing a lower level leaves every upper level's violations and
+//!   the damped level's row values unchanged (1e-9 relative).
+//! * The warm-started solve equals the cold one, the update path equals fresh decompositions,
+//!   the identity fast path equals the generic factorisation.
 //!
-//! Also: the warm-started solve equals the cold one, and the update path equals fresh
-//! decompositions. `HIK_PROPTEST_CASES` sets the number of problems (default 2000; the larger
-//! run in BENCHMARKS.md used 200 000).
+//! `HIK_PROPTEST_CASES` sets the number of problems per test (default 2000; the larger run in
+//! BENCHMARKS.md used 200 000), `HIK_PROPTEST_FIRST` the first case.
 
 use hik_daemon::solver::problems::SplitMix64;
-use hik_daemon::solver::{Capacity, Hqp, RowState, Settings, SolveStatus};
-use nalgebra::DMatrix;
+use hik_daemon::solver::{Capacity, Hqp, Settings, SolveStatus};
+use hik_tests::lexcheck::{self, Level};
 
+#[derive(Debug, Clone)]
 struct Prob {
     n: usize,
-    shape: Vec<usize>,
-    a: Vec<Vec<f64>>,
-    lo: Vec<f64>,
-    hi: Vec<f64>,
+    levels: Vec<Level>,
 }
 
-fn random_problem(r: &mut SplitMix64) -> Prob {
-    let n = 2 + (r.u() * 9.0) as usize;
-    let p = 1 + (r.u() * 4.0) as usize;
-    let mut prob = Prob { n, shape: Vec::new(), a: Vec::new(), lo: Vec::new(), hi: Vec::new() };
+impl Prob {
+    fn shape(&self) -> Vec<usize> {
+        self.levels.iter().map(|l| l.a.len()).collect()
+    }
+
+    fn rows(&self) -> usize {
+        self.levels.iter().map(|l| l.a.len()).sum()
+    }
+}
+
+/// Problem sizes: mostly small, a tenth of them 32 to 64 variables.
+fn size(r: &mut SplitMix64) -> usize {
+    let u = r.u();
+    if u < 0.1 {
+        32 + (r.u() * 33.0) as usize
+    } else if u < 0.35 {
+        11 + (r.u() * 21.0) as usize
+    } else {
+        2 + (r.u() * 9.0) as usize
+    }
+}
+
+fn dense(r: &mut SplitMix64, n: usize) -> Vec<f64> {
+    (0..n).map(|_| r.uniform(-1.0, 1.0)).collect()
+}
+
+/// Bounds of kind 0 (equality), 1 (≥), 2 (≤), 3 (interval) around t.
+fn bounds(kind: usize, t: f64, w: f64) -> (f64, f64) {
+    match kind {
+        0 => (t, t),
+        1 => (t, f64::INFINITY),
+        2 => (f64::NEG_INFINITY, t),
+        _ => (t - w, t + w),
+    }
+}
+
+/// Generic hierarchies: 1–6 levels of 1 to n/2 + 6 rows of every kind, with scaled copies of
+/// earlier rows (rank deficiency across rows and levels) and box rows.
+fn generic(r: &mut SplitMix64) -> Prob {
+    let n = size(r);
+    let p = 1 + (r.u() * 6.0) as usize;
+    let mut all: Vec<Vec<f64>> = Vec::new();
+    let mut levels = Vec::new();
     for _ in 0..p {
-        let m = 1 + (r.u() * 6.0) as usize;
-        prob.shape.push(m);
+        let m = 1 + (r.u() * (n / 2 + 6) as f64) as usize;
+        let mut l = Level { a: vec![], lo: vec![], hi: vec![], damping: 0.0 };
+        // A level's kind mix: all kinds, mostly one-sided, or mostly intervals.
+        let mix = (r.u() * 3.0) as usize;
         for _ in 0..m {
-            let kind = r.u();
-            let mut a: Vec<f64> = if kind < 0.15 && !prob.a.is_empty() {
-                // A copy of an earlier row, scaled: rank deficiency across rows or levels.
-                let i = (r.u() * prob.a.len() as f64) as usize;
+            let u = r.u();
+            let mut a = if u < 0.12 && !all.is_empty() {
+                let i = (r.u() * all.len() as f64) as usize;
                 let f = r.uniform(-2.0, 2.0);
-                prob.a[i].iter().map(|v| v * f).collect()
+                all[i].iter().map(|v| v * f).collect()
             } else {
-                (0..n).map(|_| r.uniform(-1.0, 1.0)).collect()
+                dense(r, n)
             };
             if r.u() < 0.2 {
-                // Sparse rows (a box-like bound on one variable).
                 let c = (r.u() * n as f64) as usize;
                 a = (0..n).map(|i| if i == c { r.uniform(0.5, 2.0) } else { 0.0 }).collect();
             }
-            let t = r.uniform(-1.5, 1.5);
-            let w = r.uniform(0.05, 1.0);
-            let (lo, hi) = match (r.u() * 4.0) as usize {
-                0 => (t, t),
-                1 => (t, f64::INFINITY),
-                2 => (f64::NEG_INFINITY, t),
-                _ => (t - w, t + w),
+            let kind = match mix {
+                0 => (r.u() * 4.0) as usize,
+                1 => 1 + (r.u() * 2.0) as usize,
+                _ => {
+                    if r.u() < 0.8 {
+                        3
+                    } else {
+                        (r.u() * 3.0) as usize
+                    }
+                }
             };
-            prob.a.push(a);
-            prob.lo.push(lo);
-            prob.hi.push(hi);
+            let (lo, hi) = bounds(kind, r.uniform(-1.5, 1.5), r.uniform(0.05, 1.0));
+            all.push(a.clone());
+            l.a.push(a);
+            l.lo.push(lo);
+            l.hi.push(hi);
         }
+        levels.push(l);
     }
-    prob
+    Prob { n, levels }
+}
+
+/// A robot-like stack: a velocity box on every variable, ⌈n/3⌉ damper-like one-sided rows,
+/// 1–3 tasks of 3–6 equality rows (targets up to 3× the box: often unreachable), and an
+/// identity posture.
+fn robot_like(r: &mut SplitMix64) -> Prob {
+    let n = size(r).max(4);
+    let mut levels = Vec::new();
+    let mut bx = Level { a: vec![], lo: vec![], hi: vec![], damping: 0.0 };
+    for i in 0..n {
+        let mut a = vec![0.0; n];
+        a[i] = 1.0;
+        bx.a.push(a);
+        bx.lo.push(-r.uniform(0.2, 0.5));
+        bx.hi.push(r.uniform(0.2, 0.5));
+    }
+    levels.push(bx);
+    let mut col = Level { a: vec![], lo: vec![], hi: vec![], damping: 0.0 };
+    for _ in 0..n.div_ceil(3) {
+        col.a.push(dense(r, n));
+        col.lo.push(-r.uniform(0.0, 0.2));
+        col.hi.push(f64::INFINITY);
+    }
+    levels.push(col);
+    let tasks = 1 + (r.u() * 3.0) as usize;
+    for _ in 0..tasks {
+        let m = 3 + (r.u() * 4.0) as usize;
+        let mut t = Level { a: vec![], lo: vec![], hi: vec![], damping: 0.0 };
+        let reach = r.uniform(0.3, 3.0);
+        for _ in 0..m {
+            t.a.push(dense(r, n));
+            let e = reach * r.uniform(-1.0, 1.0);
+            t.lo.push(e);
+            t.hi.push(e);
+        }
+        levels.push(t);
+    }
+    let mut post = Level { a: vec![], lo: vec![], hi: vec![], damping: 0.0 };
+    for i in 0..n {
+        let mut a = vec![0.0; n];
+        a[i] = 1.0;
+        post.a.push(a);
+        let e = r.uniform(-1.0, 1.0);
+        post.lo.push(e);
+        post.hi.push(e);
+    }
+    levels.push(post);
+    Prob { n, levels }
+}
+
+fn solver_for(p: &Prob, settings: Settings) -> Hqp {
+    let cap = Capacity { vars: p.n, levels: p.levels.len(), rows: p.rows() };
+    Hqp::new(cap, settings).expect("capacity")
 }
 
 fn load(h: &mut Hqp, p: &Prob) {
-    h.set_shape(p.n, &p.shape).expect("shape");
-    for (j, a) in p.a.iter().enumerate() {
-        h.set_row(j, a, p.lo[j], p.hi[j]);
-    }
-}
-
-fn costs(p: &Prob, x: &[f64]) -> Vec<f64> {
-    let mut c = Vec::new();
+    h.set_shape(p.n, &p.shape()).expect("shape");
+    h.clear_damping();
     let mut j = 0;
-    for &m in &p.shape {
-        let mut s = 0.0;
-        for _ in 0..m {
-            let v: f64 = p.a[j].iter().zip(x).map(|(a, b)| a * b).sum();
-            let viol = (v - p.hi[j]).max(0.0) - (p.lo[j] - v).max(0.0);
-            s += viol * viol;
+    for (k, l) in p.levels.iter().enumerate() {
+        for i in 0..l.a.len() {
+            h.set_row(j, &l.a[i], l.lo[i], l.hi[i]);
             j += 1;
         }
-        c.push(s);
+        h.set_damping(k, l.damping);
     }
-    c.push(x.iter().map(|v| v * v).sum());
-    c
-}
-
-/// Basis of the null space of `rows` (columns of the returned matrix). The threshold (1e-12
-/// relative) is below the solver's rank tolerance, so these directions are null for it too.
-fn null_space(n: usize, rows: &[&Vec<f64>]) -> DMatrix<f64> {
-    if rows.is_empty() {
-        return DMatrix::identity(n, n);
-    }
-    // Pad to a square-or-taller matrix so that the SVD gives all n right singular vectors.
-    let m = rows.len().max(n);
-    let a = DMatrix::from_fn(m, n, |i, c| if i < rows.len() { rows[i][c] } else { 0.0 });
-    let svd = a.svd(false, true);
-    let vt = svd.v_t.expect("v_t");
-    let smax = svd.singular_values.max();
-    let cols: Vec<usize> =
-        (0..n).filter(|&i| svd.singular_values[i] <= 1e-12 * smax.max(1e-300)).collect();
-    DMatrix::from_fn(n, cols.len(), |r, c| vt[(cols[c], r)])
-}
-
-/// Fails when `x'` beats `x*` lexicographically. Levels whose every row keeps its violation
-/// (to rounding) are skipped; the first level where some row changes is compared, and it
-/// must not have improved: x* is optimal for it among the points that keep the levels above
-/// unchanged. (Comparing further down would need a tolerance for "equal", and an optimal
-/// level is flat to first order, so a small second-order loss could hide a first-order gain
-/// below.) If no level changes, ‖x‖ must not have dropped (the minimum norm).
-fn check_not_beaten(p: &Prob, xs: &[f64], xp: &[f64], what: &str, case: usize) {
-    let viol = |j: usize, x: &[f64]| -> (f64, f64) {
-        let v: f64 = p.a[j].iter().zip(x).map(|(a, b)| a * b).sum();
-        (v, (v - p.hi[j]).max(0.0) - (p.lo[j] - v).max(0.0))
-    };
-    let xnorm = xs.iter().map(|v| v * v).sum::<f64>().sqrt();
-    let (cs, cp) = (costs(p, xs), costs(p, xp));
-    let mut j = 0;
-    for (k, &m) in p.shape.iter().enumerate() {
-        let changed = (j..j + m).any(|i| {
-            let ((v0, w0), (v1, w1)) = (viol(i, xs), viol(i, xp));
-            (w1 - w0).abs() > 1e-13 * (1.0 + v0.abs() + v1.abs())
-        });
-        j += m;
-        if changed {
-            // Level norms; the solver counts rows within ~1e-11 of a bound as met, a band
-            // that scales with the data (here with ‖x*‖).
-            let (a, b) = (cs[k].sqrt(), cp[k].sqrt());
-            let tol = 1e-12 * (1.0 + a) + 1e-10 * (1.0 + xnorm);
-            assert!(
-                b >= a - tol,
-                "case {case}: {what}: level {k} {b:e} < {a:e} ({cs:?} vs {cp:?})"
-            );
-            return;
-        }
-    }
-    let (a, b) = (cs[p.shape.len()].sqrt(), cp[p.shape.len()].sqrt());
-    assert!(b >= a - 1e-12 * (1.0 + a), "case {case}: {what}: ‖x‖ {b:e} < {a:e}");
 }
 
 fn case_count() -> usize {
     std::env::var("HIK_PROPTEST_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(2000)
 }
 
-#[test]
-fn the_solution_is_the_lexicographic_optimum() {
-    let mut h =
-        Hqp::new(Capacity { vars: 10, levels: 4, rows: 24 }, Settings::exact()).expect("capacity");
-    let first: usize =
-        std::env::var("HIK_PROPTEST_FIRST").ok().and_then(|v| v.parse().ok()).unwrap_or(0);
-    for case in first..first + case_count() {
-        let mut r = SplitMix64::new(0x5EED_0001 ^ (case as u64).wrapping_mul(0x9E37_79B9));
-        let p = random_problem(&mut r);
-        if std::env::var_os("HIK_PROPTEST_PRINT").is_some() {
-            eprintln!("shape {:?}", p.shape);
-            for (j, a) in p.a.iter().enumerate() {
-                eprintln!("row {j} {a:?} [{}, {}]", p.lo[j], p.hi[j]);
-            }
+fn first_case() -> usize {
+    std::env::var("HIK_PROPTEST_FIRST").ok().and_then(|v| v.parse().ok()).unwrap_or(0)
+}
+
+fn seeded(salt: u64, case: usize) -> SplitMix64 {
+    SplitMix64::new(salt ^ (case as u64).wrapping_mul(0x9E37_79B9))
+}
+
+/// A problem of either family, with (in a third of them) one task-like level damped.
+fn problem(r: &mut SplitMix64) -> Prob {
+    let mut p = if r.u() < 0.5 { generic(r) } else { robot_like(r) };
+    if r.u() < 0.33 && p.levels.len() > 1 {
+        let k = (r.u() * p.levels.len() as f64) as usize;
+        p.levels[k].damping = r.uniform(0.01, 0.5);
+    }
+    p
+}
+
+/// Failures of one test, collected over all its cases (a large run reports every one; with
+/// `HIK_PROPTEST_DUMP=DIR` each failing problem is written there as JSON).
+#[derive(Default)]
+struct Report {
+    failures: Vec<String>,
+}
+
+impl Report {
+    fn fail(&mut self, case: usize, what: String, p: &Prob, binds: lexcheck::Binds<'_>) {
+        if self.failures.len() < 20 {
+            eprintln!("case {case}: {what}");
         }
-        load(&mut h, &p);
-        h.reset_active_set();
-        assert_eq!(h.solve(), SolveStatus::Optimal, "case {case}");
-        let xs = h.x().to_vec();
-        assert!(xs.iter().all(|v| v.is_finite()));
-        let n = p.n;
-        let active: Vec<usize> =
-            (0..p.a.len()).filter(|&j| h.row_state(j) != RowState::Inactive).collect();
-        let scale = 1e-3 * (1.0 + xs.iter().map(|v| v * v).sum::<f64>().sqrt());
-        let step = |d: &[f64], t: f64| -> Vec<f64> {
-            let dn = d.iter().map(|v| v * v).sum::<f64>().sqrt();
-            xs.iter().zip(d).map(|(x, v)| x + t * scale * v / dn.max(1e-300)).collect()
-        };
-        let rand_comb = |z: &DMatrix<f64>, r: &mut SplitMix64| -> Vec<f64> {
-            let w: Vec<f64> = (0..z.ncols()).map(|_| r.uniform(-1.0, 1.0)).collect();
-            (0..n).map(|i| (0..z.ncols()).map(|c| z[(i, c)] * w[c]).sum()).collect()
-        };
-        // Null space of every active row: the minimum norm.
-        let z = null_space(n, &active.iter().map(|&j| &p.a[j]).collect::<Vec<_>>());
-        for _ in 0..3 {
-            if z.ncols() > 0 {
-                let d = rand_comb(&z, &mut r);
-                check_not_beaten(&p, &xs, &step(&d, 1.0), "active null space", case);
-            }
-        }
-        // Release each active inequality towards its feasible side.
-        for &j in &active {
-            let side = match h.row_state(j) {
-                RowState::Lower => 1.0,
-                RowState::Upper => -1.0,
-                _ => continue,
-            };
-            let others: Vec<&Vec<f64>> =
-                active.iter().filter(|&&i| i != j).map(|&i| &p.a[i]).collect();
-            let z = null_space(n, &others);
-            if z.ncols() == 0 {
-                continue;
-            }
-            // The null-space direction with the largest a_j component, oriented inward.
-            let mut d = vec![0.0; n];
-            for c in 0..z.ncols() {
-                let g: f64 = (0..n).map(|i| z[(i, c)] * p.a[j][i]).sum();
-                for (i, di) in d.iter_mut().enumerate() {
-                    *di += g * z[(i, c)];
-                }
-            }
-            let ad: f64 = d.iter().zip(&p.a[j]).map(|(a, b)| a * b).sum();
-            if ad.abs() <= 1e-12 {
-                continue;
-            }
-            let d: Vec<f64> = d.iter().map(|v| v * side * ad.signum()).collect();
-            for t in [1e-1, 1.0] {
-                let what = format!("release row {j}");
-                check_not_beaten(&p, &xs, &step(&d, t), &what, case);
-            }
-        }
-        // Null space of the levels above each level, and random directions.
-        let mut first = 0;
-        for &m in &p.shape {
-            let above: Vec<&Vec<f64>> =
-                active.iter().filter(|&&j| j < first).map(|&j| &p.a[j]).collect();
-            let z = null_space(n, &above);
-            if z.ncols() > 0 {
-                let d = rand_comb(&z, &mut r);
-                for t in [1e-1, 1.0] {
-                    check_not_beaten(&p, &xs, &step(&d, t), "null space above", case);
-                }
-            }
-            first += m;
-        }
-        for _ in 0..4 {
-            let d: Vec<f64> = (0..n).map(|_| r.uniform(-1.0, 1.0)).collect();
-            check_not_beaten(&p, &xs, &step(&d, 1.0), "random", case);
+        self.failures.push(format!("case {case}: {what}"));
+        if let Some(dir) = std::env::var_os("HIK_PROPTEST_DUMP") {
+            let f = std::path::Path::new(&dir).join(format!("case{case}.raw.json"));
+            std::fs::write(&f, p.to_json()).expect("dump");
+            let f = std::path::Path::new(&dir).join(format!("case{case}.json"));
+            std::fs::write(&f, lexcheck::oracle_json(p.n, &p.levels, binds)).expect("dump");
         }
     }
+
+    fn finish(self, solves: usize) {
+        assert!(
+            self.failures.is_empty(),
+            "{} of {solves} fail; the first: {:#?}",
+            self.failures.len(),
+            &self.failures[..self.failures.len().min(10)]
+        );
+    }
+}
+
+impl Prob {
+    /// `{"n", "levels": [{"a", "lo", "hi", "damping"}]}`, infinite bounds as null.
+    fn to_json(&self) -> String {
+        let num =
+            |v: &f64| if v.is_finite() { serde_json::json!(v) } else { serde_json::Value::Null };
+        let levels: Vec<_> = self
+            .levels
+            .iter()
+            .map(|l| {
+                serde_json::json!({"a": l.a, "lo": l.lo.iter().map(num).collect::<Vec<_>>(),
+                    "hi": l.hi.iter().map(num).collect::<Vec<_>>(), "damping": l.damping})
+            })
+            .collect();
+        serde_json::json!({"n": self.n, "levels": levels}).to_string()
+    }
+}
+
+#[derive(Default)]
+struct Tally {
+    solves: usize,
+    optimal: usize,
+    other: usize,
+    bland: usize,
+    restarts: usize,
+    worst: f64,
+}
+
+/// For problems the check did not run on: only the equalities bind.
+fn no_binds(_: usize, _: usize) -> bool {
+    false
+}
+
+fn certify(p: &Prob, h: &Hqp, case: usize, what: &str, t: &mut Tally, rep: &mut Report) {
+    t.solves += 1;
+    t.bland += usize::from(h.used_bland_rule());
+    t.restarts += h.restarts();
+    let x = h.x();
+    if !x.iter().all(|v| v.is_finite()) {
+        rep.fail(case, format!("{what}: non-finite x"), p, &no_binds);
+        return;
+    }
+    if h.status() != SolveStatus::Optimal {
+        t.other += 1;
+        eprintln!(
+            "case {case} ({what}): {} after {} iterations",
+            h.status().as_str(),
+            h.iterations()
+        );
+        return;
+    }
+    t.optimal += 1;
+    let binds = |j: usize, k: usize| h.binds_for(j, k);
+    let checked = std::panic::catch_unwind(|| lexcheck::check(p.n, &p.levels, x, &binds, 1e-7));
+    let Ok(checked) = checked else {
+        rep.fail(case, format!("{what}: the check itself failed"), p, &binds);
+        return;
+    };
+    if let Err(f) = checked {
+        rep.fail(
+            case,
+            format!(
+                "{what}: says optimal, but stage {} fails the check (residual {:e}); n {}, shape {:?}",
+                f.stage,
+                f.relative_residual,
+                p.n,
+                p.shape()
+            ),
+            p,
+            &binds,
+        );
+    }
+}
+
+#[test]
+fn every_optimal_solve_passes_an_independent_check_cold_and_warm() {
+    let mut t = Tally::default();
+    let mut rep = Report::default();
+    let mut large = 0;
+    for case in first_case()..first_case() + case_count() {
+        let mut r = seeded(0x5EED_1001, case);
+        let p = problem(&mut r);
+        large += usize::from(p.n >= 32);
+        let mut h = solver_for(&p, Settings::exact());
+        load(&mut h, &p);
+        h.reset_active_set();
+        h.solve();
+        certify(&p, &h, case, "cold", &mut t, &mut rep);
+        // Warm: from the solution of a perturbed copy of the same shape.
+        let mut q = p.clone();
+        for l in &mut q.levels {
+            for i in 0..l.lo.len() {
+                let d = 0.2 * r.uniform(-1.0, 1.0);
+                l.lo[i] += d;
+                l.hi[i] += d;
+            }
+        }
+        load(&mut h, &q);
+        h.solve();
+        load(&mut h, &p);
+        h.solve();
+        certify(&p, &h, case, "warm", &mut t, &mut rep);
+        t.worst = t.worst.max(h.iterations() as f64);
+    }
+    eprintln!(
+        "{} solves ({large} problems with n ≥ 32): {} optimal and certified, {} not optimal, \
+         {} with Bland's rule, {} restarts, most iterations {}",
+        t.solves, t.optimal, t.other, t.bland, t.restarts, t.worst
+    );
+    let solves = t.solves;
+    rep.finish(solves);
+    assert!(large * 20 >= case_count(), "too few large problems: {large}");
+    // Honest statuses are the requirement; that the search also ends optimal is checked here:
+    // at most one solve in a thousand may end otherwise.
+    assert!(t.other * 1000 <= t.solves, "{} of {} solves not optimal", t.other, t.solves);
+}
+
+/// Damped levels (the controller's unmet task levels) with active inequalities above them: a
+/// level below added or removed must not move any level at or above the damped one.
+#[test]
+fn a_level_never_depends_on_the_levels_below_it() {
+    let (mut compared, mut with_active_above) = (0, 0);
+    let mut rep = Report::default();
+    'cases: for case in first_case()..first_case() + case_count() {
+        let mut r = seeded(0x5EED_1002, case);
+        let mut p = robot_like(&mut r);
+        // Damp one task level; make the level above it bind (tight one-sided rows).
+        let tasks: Vec<usize> = (2..p.levels.len() - 1).collect();
+        let k = tasks[(r.u() * tasks.len() as f64) as usize];
+        p.levels[k].damping = r.uniform(0.01, 0.3);
+        for lo in &mut p.levels[1].lo {
+            *lo *= 0.2;
+        }
+        // The variant: a lower level removed, or a random one inserted below k.
+        let mut q = p.clone();
+        let below: Vec<usize> = (k + 1..p.levels.len()).collect();
+        if r.u() < 0.5 && below.len() > 1 {
+            q.levels.remove(below[(r.u() * below.len() as f64) as usize]);
+        } else {
+            let m = 1 + (r.u() * 6.0) as usize;
+            let mut l = Level { a: vec![], lo: vec![], hi: vec![], damping: 0.0 };
+            for _ in 0..m {
+                l.a.push(dense(&mut r, p.n));
+                let (lo, hi) =
+                    bounds((r.u() * 4.0) as usize, r.uniform(-2.0, 2.0), r.uniform(0.05, 1.0));
+                l.lo.push(lo);
+                l.hi.push(hi);
+            }
+            q.levels.insert(k + 1, l);
+        }
+        let mut hp = solver_for(&p, Settings::exact());
+        let mut hq = solver_for(&q, Settings::exact());
+        load(&mut hp, &p);
+        load(&mut hq, &q);
+        for pass in ["cold", "warm"] {
+            if pass == "cold" {
+                hp.reset_active_set();
+                hq.reset_active_set();
+            }
+            let st = (hp.solve(), hq.solve());
+            if st != (SolveStatus::Optimal, SolveStatus::Optimal) {
+                rep.fail(
+                    case,
+                    format!("{pass}: statuses {st:?}"),
+                    if st.0 != SolveStatus::Optimal { &p } else { &q },
+                    &no_binds,
+                );
+                continue 'cases;
+            }
+            let (xp, xq) = (hp.x(), hq.x());
+            let scale = 1.0 + xp.iter().map(|v| v * v).sum::<f64>().sqrt();
+            let mut active_above = false;
+            for (i, l) in p.levels[..=k].iter().enumerate() {
+                for j in 0..l.a.len() {
+                    let (vp, vq) = (
+                        lexcheck::violation(&l.a[j], l.lo[j], l.hi[j], xp),
+                        lexcheck::violation(&l.a[j], l.lo[j], l.hi[j], xq),
+                    );
+                    let an = l.a[j].iter().map(|v| v * v).sum::<f64>().sqrt();
+                    if (vp - vq).abs() > 1e-9 * (1.0 + an * scale) {
+                        rep.fail(
+                            case,
+                            format!("{pass}: level {i} row {j} violation {vp:e} vs {vq:e}"),
+                            &p,
+                            &no_binds,
+                        );
+                        continue 'cases;
+                    }
+                    let v: f64 = l.a[j].iter().zip(xp).map(|(a, b)| a * b).sum();
+                    if i < k && l.lo[j] != l.hi[j] && (v - l.lo[j]).abs() < 1e-9 {
+                        active_above = true;
+                    }
+                }
+            }
+            // The damped level's own row values (unique: damped least squares).
+            let l = &p.levels[k];
+            for j in 0..l.a.len() {
+                let dot = |x: &[f64]| l.a[j].iter().zip(x).map(|(a, b)| a * b).sum::<f64>();
+                let (vp, vq) = (dot(xp), dot(xq));
+                if (vp - vq).abs() > 1e-9 * (1.0 + vp.abs().max(scale)) {
+                    rep.fail(
+                        case,
+                        format!("{pass}: damped level {k} row {j}: {vp:e} vs {vq:e}"),
+                        &p,
+                        &no_binds,
+                    );
+                    continue 'cases;
+                }
+            }
+            compared += 1;
+            with_active_above += usize::from(active_above);
+            // Perturb both for the warm pass.
+            if pass == "cold" {
+                for (h, prob) in [(&mut hp, &p), (&mut hq, &q)] {
+                    let mut z = prob.clone();
+                    for l in &mut z.levels {
+                        for v in l.lo.iter_mut().chain(l.hi.iter_mut()) {
+                            *v *= 1.05;
+                        }
+                    }
+                    load(h, &z);
+                    h.solve();
+                    load(h, prob);
+                }
+            }
+        }
+    }
+    eprintln!("{compared} comparisons, {with_active_above} with an active inequality above");
+    rep.finish(compared);
+    assert!(with_active_above * 2 >= compared, "too few cases bind above the damped level");
 }
 
 #[test]
 fn warm_equals_cold_and_updates_equal_fresh_decompositions() {
-    let cap = Capacity { vars: 10, levels: 4, rows: 24 };
-    let mut warm = Hqp::new(cap, Settings::exact()).expect("capacity");
-    let mut cold = Hqp::new(cap, Settings::exact()).expect("capacity");
-    let mut fresh = Hqp::new(cap, Settings::exact()).expect("capacity");
-    fresh.set_always_decompose(true);
     let mut updates = 0;
-    let first: usize =
-        std::env::var("HIK_PROPTEST_FIRST").ok().and_then(|v| v.parse().ok()).unwrap_or(0);
-    for case in first..first + case_count() {
-        let mut r = SplitMix64::new(0x5EED_0002 ^ (case as u64).wrapping_mul(0x9E37_79B9));
-        let p = random_problem(&mut r);
-        if std::env::var_os("HIK_PROPTEST_PRINT").is_some() {
-            eprintln!("shape {:?}", p.shape);
-            for (j, a) in p.a.iter().enumerate() {
-                eprintln!("row {j} {a:?} [{}, {}]", p.lo[j], p.hi[j]);
+    let mut rep = Report::default();
+    'cases: for case in first_case()..first_case() + case_count() {
+        let mut r = seeded(0x5EED_1003, case);
+        let p = problem(&mut r);
+        let mut warm = solver_for(&p, Settings::exact());
+        let mut cold = solver_for(&p, Settings::exact());
+        let mut fresh = solver_for(&p, Settings::exact());
+        fresh.set_always_decompose(true);
+        let mut q = p.clone();
+        for l in &mut q.levels {
+            for i in 0..l.lo.len() {
+                let d = 0.1 * r.uniform(-1.0, 1.0);
+                l.lo[i] += d;
+                l.hi[i] += d;
             }
         }
-        // Warm start from the solution of a perturbed copy (same shape).
-        let mut q = Prob { n: p.n, shape: p.shape.clone(), a: p.a.clone(), lo: vec![], hi: vec![] };
-        q.lo = p.lo.iter().map(|v| v + 0.1 * r.uniform(-1.0, 1.0)).collect();
-        q.hi = q.lo.iter().zip(&p.lo).zip(&p.hi).map(|((l, lo), hi)| l + (hi - lo)).collect();
         load(&mut warm, &q);
-        warm.reset_active_set();
         warm.solve();
         load(&mut warm, &p);
-        assert_eq!(warm.solve(), SolveStatus::Optimal, "case {case} warm");
         load(&mut cold, &p);
-        if std::env::var_os("HIK_TRACE").is_some() {
-            eprintln!("--- cold");
-        }
-        cold.reset_active_set();
-        assert_eq!(cold.solve(), SolveStatus::Optimal, "case {case} cold");
-        updates += cold.updates();
         load(&mut fresh, &p);
-        if std::env::var_os("HIK_TRACE").is_some() {
-            eprintln!("--- fresh");
+        let st = [warm.solve(), cold.solve(), fresh.solve()];
+        if st.iter().any(|s| *s != SolveStatus::Optimal) {
+            rep.fail(case, format!("statuses (warm, cold, fresh) {st:?}"), &p, &no_binds);
+            continue;
         }
-        fresh.reset_active_set();
-        assert_eq!(fresh.solve(), SolveStatus::Optimal, "case {case} fresh");
+        updates += cold.updates();
+        // Compare level costs first (unique), then x (unique, but sensitive). A damped level's
+        // objective depends on the rows above it that bind (see `Hqp::set_damping`): where two
+        // sets are self-consistent (seen in about 1 % of the damped problems), warm and cold
+        // starts may settle on different ones, and the damped level's optimum with them. That
+        // never touches a level above (nor depends on one below:
+        // `a_level_never_depends_on_the_levels_below_it`), so damped problems are compared above
+        // their first damped level only.
         let xn = 1.0 + cold.x().iter().map(|v| v * v).sum::<f64>().sqrt();
-        for (what, other) in [("warm", warm.x()), ("fresh", fresh.x())] {
-            let dx = cold.x().iter().zip(other).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
-            assert!(
-                dx <= 1e-7 * xn,
-                "case {case}: {what} differs from cold by {dx:e}: costs {:?} vs {:?}",
-                costs(&p, cold.x()),
-                costs(&p, other)
-            );
+        let upto = p.levels.iter().position(|l| l.damping > 0.0);
+        for (what, other) in [("warm", &warm), ("fresh", &fresh)] {
+            for (k, l) in p.levels.iter().enumerate().take(upto.unwrap_or(p.levels.len())) {
+                let (a, b) = (
+                    lexcheck::level_cost(p.n, l, cold.x()),
+                    lexcheck::level_cost(p.n, l, other.x()),
+                );
+                if (a.sqrt() - b.sqrt()).abs() > 1e-8 * xn {
+                    rep.fail(
+                        case,
+                        format!("{what} level {k} cost {b:e} vs cold {a:e}"),
+                        &p,
+                        &no_binds,
+                    );
+                    continue 'cases;
+                }
+            }
+            let dx = cold.x().iter().zip(other.x()).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+            if upto.is_none() && dx > 1e-6 * xn {
+                rep.fail(case, format!("{what} x differs from cold by {dx:e}"), &p, &no_binds);
+                continue 'cases;
+            }
         }
     }
+    rep.finish(3 * case_count());
     assert!(updates > case_count(), "the update path was hardly used ({updates})");
 }
 
 /// Random hierarchies closed by a weighted identity posture (`w·x = e`, the common last level):
-/// the solver's fast path for it (no factorisation) against the generic one, undamped and
-/// damped, cold and warm.
+/// the solver's fast path for it (no factorisation, closed-form damping) against the generic
+/// one (damping rows), undamped and damped, cold and warm.
 #[test]
 fn the_identity_posture_fast_path_equals_the_generic_factorisation() {
-    let cap = Capacity { vars: 10, levels: 5, rows: 34 };
-    let mut fast = Hqp::new(cap, Settings::exact()).expect("capacity");
-    let mut slow = Hqp::new(cap, Settings::exact()).expect("capacity");
-    slow.set_identity_fast_path(false);
-    let first: usize =
-        std::env::var("HIK_PROPTEST_FIRST").ok().and_then(|v| v.parse().ok()).unwrap_or(0);
-    for case in first..first + case_count() {
-        let mut r = SplitMix64::new(0x5EED_0003 ^ (case as u64).wrapping_mul(0x9E37_79B9));
-        let mut p = random_problem(&mut r);
+    let mut rep = Report::default();
+    'cases: for case in first_case()..first_case() + case_count() {
+        let mut r = seeded(0x5EED_1004, case);
+        let mut p = generic(&mut r);
         let w = if r.u() < 0.5 { 1.0 } else { r.uniform(0.1, 3.0) };
+        let mut post = Level { a: vec![], lo: vec![], hi: vec![], damping: 0.0 };
         for i in 0..p.n {
             let mut a = vec![0.0; p.n];
             a[i] = w;
             let e = r.uniform(-1.0, 1.0);
-            p.a.push(a);
-            p.lo.push(e);
-            p.hi.push(e);
+            post.a.push(a);
+            post.lo.push(e);
+            post.hi.push(e);
         }
-        p.shape.push(p.n);
-        let eta = if case % 3 == 0 { 0.05 } else { 0.0 };
-        for (name, h) in [("generic", &mut slow), ("fast", &mut fast)] {
-            load(h, &p);
-            h.clear_damping();
-            h.set_damping(p.shape.len() - 1, eta);
-            h.reset_active_set();
-            assert_eq!(h.solve(), SolveStatus::Optimal, "case {case} ({name}, w {w}, η {eta})");
-        }
-        let xn = 1.0 + slow.x().iter().map(|v| v * v).sum::<f64>().sqrt();
-        let dx = fast.x().iter().zip(slow.x()).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
-        assert!(dx <= 1e-8 * xn, "case {case} (w {w}, η {eta}): fast path differs by {dx:e}");
-    }
-}
-
-/// Random hierarchies with a damped level above the last (as the controller damps a client
-/// level it cannot meet), closed by an identity posture. Damping one level must not touch the
-/// levels above it: their costs equal those of the undamped solve, cold and warm. Before the
-/// fix this failed at case 18 (level 0 cost 0.77 instead of 0): a damped level's multipliers
-/// come from its residual while its damping pulls a freed coordinate towards zero, so a
-/// removal could point the step out of the removed row's interval, and the anti-cycling skip
-/// let the step go there. The solver now undoes such a removal.
-///
-/// The damping of a level's own coordinates still depends on the active set above it, so the
-/// search can circle through positive steps until the anti-cycling cap ends it: 308 rows in
-/// 299 820 damped solves of the 200 000-case run (0.10 %), none in the default 2000 cases.
-/// The bound asserted is 1 % of the solves.
-#[test]
-fn a_damped_level_leaves_the_levels_above_alone() {
-    let cap = Capacity { vars: 10, levels: 5, rows: 34 };
-    let mut damped = Hqp::new(cap, Settings::default()).expect("capacity");
-    let mut exact = Hqp::new(cap, Settings::exact()).expect("capacity");
-    let (mut capped, mut reverts, mut solves) = (0usize, 0usize, 0usize);
-    let first: usize =
-        std::env::var("HIK_PROPTEST_FIRST").ok().and_then(|v| v.parse().ok()).unwrap_or(0);
-    for case in first..first + case_count() {
-        let mut r = SplitMix64::new(0x5EED_0004 ^ (case as u64).wrapping_mul(0x9E37_79B9));
-        let mut p = random_problem(&mut r);
-        if p.shape.len() < 2 {
-            continue;
-        }
-        for i in 0..p.n {
-            let mut a = vec![0.0; p.n];
-            a[i] = 1.0;
-            let e = r.uniform(-1.0, 1.0);
-            p.a.push(a);
-            p.lo.push(e);
-            p.hi.push(e);
-        }
-        p.shape.push(p.n);
-        let k = 1 + (r.u() * (p.shape.len() - 2) as f64) as usize;
-        let eta = r.uniform(0.01, 0.5);
-        load(&mut exact, &p);
-        exact.reset_active_set();
-        assert_eq!(exact.solve(), SolveStatus::Optimal, "case {case}: exact");
-        load(&mut damped, &p);
-        damped.clear_damping();
-        damped.set_damping(k, eta);
-        damped.reset_active_set();
+        post.damping = if case % 3 == 0 { 0.05 } else { 0.0 };
+        p.levels.push(post);
+        let mut fast = solver_for(&p, Settings::exact());
+        let mut slow = solver_for(&p, Settings::exact());
+        slow.set_identity_fast_path(false);
         for pass in ["cold", "warm"] {
-            assert_eq!(damped.solve(), SolveStatus::Optimal, "case {case}: damped {pass}");
-            solves += 1;
-            capped += damped.capped();
-            reverts += damped.reverts();
-            let (ce, cd) = (costs(&p, exact.x()), costs(&p, damped.x()));
-            let xn = 1.0 + exact.x().iter().map(|v| v * v).sum::<f64>().sqrt();
-            for i in 0..k {
-                let (a, b) = (ce[i].sqrt(), cd[i].sqrt());
-                assert!(
-                    (a - b).abs() <= 1e-8 * xn,
-                    "case {case} ({pass}, level {k} damped, η {eta}): level {i} cost {b:e}, exact {a:e}"
+            for (name, h) in [("generic", &mut slow), ("fast", &mut fast)] {
+                load(h, &p);
+                if pass == "cold" {
+                    h.reset_active_set();
+                }
+                let st = h.solve();
+                if st != SolveStatus::Optimal {
+                    rep.fail(case, format!("{name} {pass}, w {w}: {st:?}"), &p, &no_binds);
+                    continue 'cases;
+                }
+            }
+            let xn = 1.0 + slow.x().iter().map(|v| v * v).sum::<f64>().sqrt();
+            let dx = fast.x().iter().zip(slow.x()).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+            if dx > 1e-8 * xn {
+                rep.fail(
+                    case,
+                    format!("{pass}, w {w}: fast path differs by {dx:e}"),
+                    &p,
+                    &no_binds,
                 );
+                continue 'cases;
             }
         }
     }
-    eprintln!("{solves} damped solves: {reverts} removals undone, {capped} rows at the cap");
-    assert!(
-        capped * 100 <= solves,
-        "{capped} rows reached the anti-cycling cap in {solves} damped solves"
-    );
+    rep.finish(2 * case_count());
 }

@@ -79,6 +79,9 @@ pub struct Proximity {
     pub p2: Vector3<f64>,
     /// False when the segments (nearly) touch and the normal was chosen, not measured.
     pub normal_measured: bool,
+    /// False when the closest points are not unique (overlapping parallel segments: the middle
+    /// of the overlap was taken, see [`SegmentPoints::unique`]).
+    pub points_unique: bool,
 }
 
 /// Sine² of the angle below which two segments count as parallel (relative to their lengths).
@@ -221,6 +224,7 @@ pub fn capsule_distance(c1: &Capsule, c2: &Capsule, hint: Option<&Vector3<f64>>)
         p1: sp.p1,
         p2: sp.p2,
         normal_measured: measured,
+        points_unique: sp.unique,
     }
 }
 

@@ -15,7 +15,10 @@ pub mod table;
 
 pub use capsule::{Capsule, Proximity, SegmentPoints, capsule_distance, segment_points};
 pub use damper::DamperParams;
-pub use model::{Body, CollisionCounts, CollisionModel, ObstacleError, PairStatus, SelfPair};
+pub use model::{
+    Body, CONTACT_FADE, CONTACT_SEPARATION, CONTACTS, CollisionCounts, CollisionModel,
+    ObstacleError, PairStatus, SelfPair, capsule_contacts, end_is_distinct, end_weight, overlap_on,
+};
 pub use obstacle::{Obstacle, Shape, obstacle_distance};
 pub use table::{ObstacleRefusal, ObstacleTable, obstacle_from_msg};
 

@@ -1,14 +1,63 @@
 //! The robot's collision model for the control cycle: capsules on links, the self-collision
 //! pairs, the obstacles, and a fixed number of damper-row slots.
+//!
+//! # Contacts: more than one row for a (nearly) parallel pair
+//! A pair's distance is the minimum over its segment of a convex function: for a robot capsule
+//! (segment `p₁(s) = a₁ + s (b₁ − a₁)`, s ∈ [0, 1]) and a convex body 2, `D(s) = dist(p₁(s),
+//! body 2) − r₁` is convex in s, and its minimum D is the pair's distance. One damper row at the
+//! minimiser s* bounds `Ḋ(s*)` only. Where D(s) is nearly flat — the segments nearly parallel
+//! over an overlap, a capsule lying on a box face — s* jumps from one end of the flat stretch to
+//! the other as the angle passes through parallel, and the end the row does not see may approach
+//! at any speed: hands side by side crept 10 mm below d_s while the wrists chattered.
+//!
+//! So every pair has up to three contacts, each with its own distance, hysteresis, normal and
+//! row: the minimiser, and the two ends of the stretch where D can be flat, `s_lo` and `s_hi` —
+//! for a segment body 2, the overlap of its projection onto segment 1 (clipped to [0, 1]: the
+//! minimiser always lies in it); for a box, the whole segment. For a rigid body the velocity of
+//! `p₁(s)` is affine in s, and so (the normal fixed, nearly so on a flat stretch) is `Ḋ(s)`:
+//! bounding it at both ends bounds it everywhere between them, and the minimiser's row bounds it
+//! where D is least. An end contact closer than [`CONTACT_SEPARATION`] to the minimiser (or the
+//! two ends to each other) is the same contact and has no row of its own. Two rows that nearly
+//! coincide are not the same as one, though: together they also bound how the body turns about
+//! the contact (the difference of the rows, over a lever of the separation), a constraint that
+//! vanishes abruptly with the second row. So an end contact fades in with its separation σ from
+//! the minimiser (and from the other end): its damper sees the distance
+//! `D_end + (1 − w(σ)) (d_i − d_s)`, w a smoothstep from 0 at [`CONTACT_SEPARATION`] to 1 at
+//! [`CONTACT_FADE`] beyond it. Near the minimiser it is beyond d_i (no row, or one with the
+//! loosest bound), from 21 mm on it is a full contact, and its bound is continuous in between:
+//! the minimiser's row alone guards the stretch where the two are close. Each end contact's
+//! distance is at least the pair's (`D(s_lo), D(s_hi) ≥ D(s*)`), so its row is feasible at
+//! q̇ = 0 whenever the pair is beyond d_s, and it only gets a row while within d_i. A sphere has
+//! no flat stretch: only the minimiser.
 
 use nalgebra::Vector3;
 
 use super::capsule::{Capsule, Proximity, capsule_distance};
 use super::damper::DamperParams;
-use super::obstacle::{Obstacle, obstacle_distance};
+use super::obstacle::{Obstacle, Shape, obstacle_distance};
 use crate::model::{Kinematics, LinkId};
 
 const NO_ITEM: u32 = u32::MAX;
+
+/// Contacts per pair: the minimiser, then the low and the high end of its flat stretch (see
+/// the module docs).
+pub const CONTACTS: usize = 3;
+
+/// An end contact closer than this to the minimiser (or the high end to the low one), along
+/// segment 1, is the same contact and gets no row of its own \[m\].
+pub const CONTACT_SEPARATION: f64 = 1e-3;
+
+/// An end contact fades in over this separation (beyond [`CONTACT_SEPARATION`]) from the
+/// minimiser or the other end: its damper sees its distance raised by up to d_i − d_s, all of it
+/// at [`CONTACT_SEPARATION`], none from this far on (see the module docs) \[m\].
+pub const CONTACT_FADE: f64 = 0.02;
+
+/// How much of an end contact's row is in effect at separation `sep` along segment 1, 0 to 1
+/// (a smoothstep from [`CONTACT_SEPARATION`] to [`CONTACT_SEPARATION`] + [`CONTACT_FADE`]).
+pub fn end_weight(sep: f64) -> f64 {
+    let u = ((sep - CONTACT_SEPARATION) / CONTACT_FADE).clamp(0.0, 1.0);
+    u * u * (3.0 - 2.0 * u)
+}
 
 /// A capsule fixed in a link frame.
 #[derive(Debug, Clone, PartialEq)]
@@ -32,7 +81,8 @@ pub struct SelfPair {
     pub params: DamperParams,
 }
 
-/// Per-pair state of the last cycle (for the status channel and for the rows).
+/// Per-contact state of the last cycle (for the status channel and for the rows). A pair's
+/// first contact is its minimiser, whose distance is the pair's.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PairStatus {
     /// Signed distance \[m\] (+∞ for an obstacle slot without obstacle). For a pair the broad
@@ -66,6 +116,7 @@ impl PairStatus {
                 p1: z,
                 p2: z,
                 normal_measured: false,
+                points_unique: true,
             },
             hint: false,
         }
@@ -107,7 +158,8 @@ pub struct CollisionModel {
     obstacle_params: DamperParams,
     obstacles: Vec<Obstacle>,
     max_obstacles: usize,
-    /// Self pairs first, then body-major (body, obstacle slot) items.
+    /// Per item (self pairs first, then body-major (body, obstacle slot) items), its
+    /// [`CONTACTS`] contacts: contact `item · CONTACTS + c`.
     status: Vec<PairStatus>,
     slot_item: Vec<u32>,
     candidates: Vec<(f64, u32)>,
@@ -139,9 +191,9 @@ impl CollisionModel {
             obstacle_params,
             obstacles: Vec::with_capacity(max_obstacles),
             max_obstacles,
-            status: vec![PairStatus::new(); items],
+            status: vec![PairStatus::new(); items * CONTACTS],
             slot_item: vec![NO_ITEM; slots],
-            candidates: Vec::with_capacity(items),
+            candidates: Vec::with_capacity(items * CONTACTS),
             counts: CollisionCounts::default(),
         }
     }
@@ -156,14 +208,24 @@ impl CollisionModel {
         &self.pairs
     }
 
-    /// Status of self pair `i` after the last update.
+    /// Status of self pair `i` after the last update (its minimiser: the pair's distance).
     pub fn pair_status(&self, i: usize) -> &PairStatus {
-        &self.status[i]
+        &self.status[i * CONTACTS]
     }
 
-    /// Status of (body, obstacle) after the last update.
+    /// Contact `c` (0: the minimiser, 1 and 2: the ends of its flat stretch) of self pair `i`.
+    pub fn pair_contact(&self, i: usize, c: usize) -> &PairStatus {
+        &self.status[i * CONTACTS + c]
+    }
+
+    /// Status of (body, obstacle) after the last update (its minimiser).
     pub fn obstacle_status(&self, body: usize, obstacle: usize) -> &PairStatus {
-        &self.status[self.pairs.len() + body * self.max_obstacles + obstacle]
+        self.obstacle_contact(body, obstacle, 0)
+    }
+
+    /// Contact `c` of (body, obstacle), as [`Self::pair_contact`].
+    pub fn obstacle_contact(&self, body: usize, obstacle: usize, c: usize) -> &PairStatus {
+        &self.status[(self.pairs.len() + body * self.max_obstacles + obstacle) * CONTACTS + c]
     }
 
     /// Number of row slots.
@@ -205,7 +267,8 @@ impl CollisionModel {
         }
         let np = self.pairs.len();
         for b in 0..self.bodies.len() {
-            self.status[np + b * self.max_obstacles + o] = PairStatus::new();
+            let base = (np + b * self.max_obstacles + o) * CONTACTS;
+            self.status[base..base + CONTACTS].fill(PairStatus::new());
         }
     }
 
@@ -222,8 +285,10 @@ impl CollisionModel {
     /// Smallest signed distance of a self pair and of a robot–obstacle item after the last
     /// update \[m\] (+∞ when there is none; a lower bound for pairs the broad phase skipped).
     pub fn min_distances(&self) -> (f64, f64) {
-        let np = self.pairs.len();
-        let min = |s: &[PairStatus]| s.iter().map(|p| p.distance).fold(f64::INFINITY, f64::min);
+        let np = self.pairs.len() * CONTACTS;
+        let min = |s: &[PairStatus]| {
+            s.iter().step_by(CONTACTS).map(|p| p.distance).fold(f64::INFINITY, f64::min)
+        };
         (min(&self.status[..np]), min(&self.status[np..]))
     }
 
@@ -237,28 +302,27 @@ impl CollisionModel {
         }
         let np = self.pairs.len();
         for (i, p) in self.pairs.iter().enumerate() {
-            let st = &mut self.status[i];
+            let st = &mut self.status[i * CONTACTS..(i + 1) * CONTACTS];
             let (s1, s2) =
                 (&self.spheres[usize::from(p.first)], &self.spheres[usize::from(p.second)]);
             let bound = (s1.0 - s2.0).norm() - s1.1 - s2.1;
             if bound > p.params.influence_distance + p.params.hysteresis {
-                far(st, bound);
+                st.iter_mut().for_each(|c| far(c, bound));
                 continue;
             }
-            let hint = st.hint.then_some(st.proximity.normal);
-            let prox = capsule_distance(
-                &self.world[usize::from(p.first)],
-                &self.world[usize::from(p.second)],
-                hint.as_ref(),
-            );
-            refresh(st, prox, &p.params);
+            let (w1, w2) = (&self.world[usize::from(p.first)], &self.world[usize::from(p.second)]);
+            let hint = st[0].hint.then_some(st[0].proximity.normal);
+            refresh(&mut st[0], capsule_distance(w1, w2, hint.as_ref()), &p.params);
+            let ends = overlap_on(w1, &w2.a, &w2.b);
+            refresh_ends(st, w1, ends, &p.params, |c, h| capsule_distance(c, w2, h));
         }
         let no = self.obstacles.len();
         for b in 0..self.bodies.len() {
             for o in 0..self.max_obstacles {
-                let st = &mut self.status[np + b * self.max_obstacles + o];
+                let base = (np + b * self.max_obstacles + o) * CONTACTS;
+                let st = &mut self.status[base..base + CONTACTS];
                 if o >= no {
-                    *st = PairStatus::new();
+                    st.fill(PairStatus::new());
                     continue;
                 }
                 let ob = &self.obstacles[o];
@@ -267,15 +331,25 @@ impl CollisionModel {
                     - ob.bounding_radius();
                 let pp = &self.obstacle_params;
                 if bound > pp.influence_distance + pp.hysteresis {
-                    far(st, bound);
+                    st.iter_mut().for_each(|c| far(c, bound));
                     continue;
                 }
-                let hint = st.hint.then_some(st.proximity.normal);
-                let prox = obstacle_distance(&self.world[b], ob, hint.as_ref());
-                refresh(st, prox, &self.obstacle_params);
-                if st.active {
+                let w = &self.world[b];
+                let hint = st[0].hint.then_some(st[0].proximity.normal);
+                refresh(&mut st[0], obstacle_distance(w, ob, hint.as_ref()), pp);
+                let ends = match ob.shape {
+                    Shape::Sphere { .. } => None,
+                    Shape::Capsule { half_length, .. } => {
+                        let axis = ob.pose.rotation.matrix().column(2) * half_length;
+                        let m = ob.pose.translation.vector;
+                        overlap_on(w, &(m - axis), &(m + axis))
+                    }
+                    Shape::Box { .. } => Some((0.0, 1.0)),
+                };
+                refresh_ends(st, w, ends, pp, |c, h| obstacle_distance(c, ob, h));
+                for c in st.iter_mut().filter(|c| c.active) {
                     // Feed-forward: the obstacle's own approach speed along n.
-                    st.lower -= prox.normal.dot(&self.obstacles[o].velocity_at(&prox.p2));
+                    c.lower -= c.proximity.normal.dot(&ob.velocity_at(&c.proximity.p2));
                 }
             }
         }
@@ -283,7 +357,8 @@ impl CollisionModel {
         self.counts
     }
 
-    fn params_of(&self, item: usize) -> &DamperParams {
+    fn params_of(&self, contact: usize) -> &DamperParams {
+        let item = contact / CONTACTS;
         if item < self.pairs.len() { &self.pairs[item].params } else { &self.obstacle_params }
     }
 
@@ -313,11 +388,12 @@ impl CollisionModel {
                     self.candidates.push((st.distance, i as u32));
                 }
             }
+        }
+        // Pair counts from the minimisers.
+        for (i, st) in self.status.iter().enumerate().step_by(CONTACTS) {
             if st.distance < 0.0 {
                 counts.penetrating += 1;
             }
-        }
-        for (i, st) in self.status.iter().enumerate() {
             if st.distance < self.params_of(i).safety_distance {
                 counts.below_safety += 1;
             }
@@ -381,11 +457,12 @@ impl CollisionModel {
         }
     }
 
-    /// The row of item `item` (self pair or body–obstacle pair) added into `row` (zeroed by
-    /// the caller); returns its lower bound.
-    fn fill_row(&self, kin: &Kinematics, item: usize, row: &mut [f64]) -> f64 {
-        let st = &self.status[item];
+    /// The row of contact `contact` (of a self pair or a body–obstacle pair) added into `row`
+    /// (zeroed by the caller); returns its lower bound.
+    fn fill_row(&self, kin: &Kinematics, contact: usize, row: &mut [f64]) -> f64 {
+        let st = &self.status[contact];
         let (n, p1, p2) = (st.proximity.normal, st.proximity.p1, st.proximity.p2);
+        let item = contact / CONTACTS;
         let np = self.pairs.len();
         if item < np {
             let p = &self.pairs[item];
@@ -398,6 +475,92 @@ impl CollisionModel {
         }
         st.lower
     }
+}
+
+/// The parameters `[s_lo, s_hi]` of segment 1 (`c`'s) onto which the segment `a2 b2`
+/// projects, clipped to [0, 1] (None for a point segment 1). The minimiser of the two segments'
+/// distance lies in it.
+pub fn overlap_on(c: &Capsule, a2: &Vector3<f64>, b2: &Vector3<f64>) -> Option<(f64, f64)> {
+    let d = c.b - c.a;
+    let l2 = d.norm_squared();
+    if l2 == 0.0 {
+        return None;
+    }
+    let (t0, t1) = ((a2 - c.a).dot(&d) / l2, (b2 - c.a).dot(&d) / l2);
+    Some((t0.min(t1).clamp(0.0, 1.0), t0.max(t1).clamp(0.0, 1.0)))
+}
+
+/// The end contacts `st[1]`, `st[2]` of a pair whose minimiser `st[0]` is up to date: the
+/// points of segment 1 at `ends` (as spheres of capsule 1's radius, against body 2 by `dist`),
+/// each only where it is a contact of its own (see [`CONTACT_SEPARATION`]).
+fn refresh_ends(
+    st: &mut [PairStatus],
+    c1: &Capsule,
+    ends: Option<(f64, f64)>,
+    params: &DamperParams,
+    dist: impl Fn(&Capsule, Option<&Vector3<f64>>) -> Proximity,
+) {
+    let d = c1.b - c1.a;
+    let len = d.norm();
+    let (Some((lo, hi)), true) = (ends, len > 0.0) else {
+        st[1..].fill(PairStatus::new());
+        return;
+    };
+    let mut s_min = ((st[0].proximity.p1 - c1.a).dot(&d) / (len * len)).clamp(0.0, 1.0);
+    if !st[0].proximity.points_unique {
+        // Parallel and overlapping: every point of the overlap is a minimiser. The minimiser's
+        // row goes to the low end (which then has none of its own): the rows stay at the two
+        // ends as the pair turns through parallel.
+        let hint = st[0].hint.then_some(st[0].proximity.normal);
+        let prox = dist(&Capsule::sphere(c1.a + d * lo, c1.radius), hint.as_ref());
+        refresh(&mut st[0], prox, params);
+        s_min = lo;
+    }
+    for (c, s) in [(1, lo), (2, hi)] {
+        if !end_is_distinct(c, s, s_min, (lo, hi), len) {
+            st[c] = PairStatus::new();
+            continue;
+        }
+        let hint = st[c].hint.then_some(st[c].proximity.normal);
+        let prox = dist(&Capsule::sphere(c1.a + d * s, c1.radius), hint.as_ref());
+        let sep = (s - s_min).abs().min(if c == 2 { hi - lo } else { f64::INFINITY }) * len;
+        let raise = (1.0 - end_weight(sep)) * (params.influence_distance - params.safety_distance);
+        refresh_raised(&mut st[c], prox, params, raise);
+    }
+}
+
+/// Whether end contact `c` (1: low, 2: high) at parameter `s` of a segment of length `len`
+/// is a contact of its own: farther than [`CONTACT_SEPARATION`] from the minimiser at `s_min`,
+/// and the high end also from the low one.
+pub fn end_is_distinct(c: usize, s: f64, s_min: f64, (lo, hi): (f64, f64), len: f64) -> bool {
+    (s - s_min).abs() * len > CONTACT_SEPARATION && (c == 1 || (hi - lo) * len > CONTACT_SEPARATION)
+}
+
+/// The contacts of two capsules (capsule 1 a robot body, capsule 2 either), as the cycle makes
+/// them without hints: the minimiser, then the low and high ends of the overlap where they are
+/// contacts of their own (None otherwise), each with its parameter on segment 1.
+pub fn capsule_contacts(c1: &Capsule, c2: &Capsule) -> [Option<(f64, Proximity)>; CONTACTS] {
+    let mut main = capsule_distance(c1, c2, None);
+    let d = c1.b - c1.a;
+    let len = d.norm();
+    let mut out = [None; CONTACTS];
+    let mut s_min =
+        if len > 0.0 { ((main.p1 - c1.a).dot(&d) / (len * len)).clamp(0.0, 1.0) } else { 0.0 };
+    let overlap = overlap_on(c1, &c2.a, &c2.b).filter(|_| len > 0.0);
+    if let (false, Some((lo, _))) = (main.points_unique, overlap) {
+        main = capsule_distance(&Capsule::sphere(c1.a + d * lo, c1.radius), c2, None);
+        s_min = lo;
+    }
+    out[0] = Some((s_min, main));
+    if let Some((lo, hi)) = overlap {
+        for (c, s) in [(1, lo), (2, hi)] {
+            if end_is_distinct(c, s, s_min, (lo, hi), len) {
+                let pt = Capsule::sphere(c1.a + d * s, c1.radius);
+                out[c] = Some((s, capsule_distance(&pt, c2, None)));
+            }
+        }
+    }
+    out
 }
 
 /// A pair the broad phase found beyond its influence: no row, no normal to keep.
@@ -433,11 +596,17 @@ impl CollisionModel {
 }
 
 fn refresh(st: &mut PairStatus, prox: Proximity, params: &DamperParams) {
+    refresh_raised(st, prox, params, 0.0);
+}
+
+/// [`refresh`] with the damper seeing the distance raised by `raise` (a fading end contact).
+fn refresh_raised(st: &mut PairStatus, prox: Proximity, params: &DamperParams, raise: f64) {
     let was = st.active;
+    let seen = prox.distance + raise;
     st.proximity = prox;
     st.distance = prox.distance;
-    st.active = params.is_active(prox.distance, was);
-    st.lower = if st.active { params.lower_bound(prox.distance) } else { f64::NEG_INFINITY };
+    st.active = params.is_active(seen, was);
+    st.lower = if st.active { params.lower_bound(seen) } else { f64::NEG_INFINITY };
     // Keep orienting by the last normal while the pair is near; forget it when it is far.
     st.hint = prox.distance < params.influence_distance + params.hysteresis;
 }

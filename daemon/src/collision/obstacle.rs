@@ -265,5 +265,6 @@ fn capsule_box(
         p1: pw,
         p2: cw,
         normal_measured: measured,
+        points_unique: true,
     }
 }

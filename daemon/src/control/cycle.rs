@@ -23,7 +23,6 @@ use nalgebra::{IsometryMatrix3, Quaternion, Translation3, UnitQuaternion, Vector
 
 use super::{ClientTask, Controller, Replaced};
 use crate::collision::ObstacleTable;
-use crate::solver::SolveStatus;
 
 /// Counters of refused input and degraded cycles since start.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -227,11 +226,8 @@ impl Cycle {
         st.flags = self.last_flags;
         let solver = self.ctl.solver();
         st.solver_iterations = u32::try_from(solver.iterations()).unwrap_or(u32::MAX);
-        st.solver_status = match self.ctl.solve_status() {
-            SolveStatus::Optimal => 0,
-            SolveStatus::MaxIterations => 1,
-            SolveStatus::InvalidInput => 2,
-        };
+        // The wire code is the enum's discriminant (`SolveStatus` is `#[repr(u8)]`).
+        st.solver_status = u32::from(self.ctl.solve_status() as u8);
         let col = self.ctl.collision_ref();
         let c = col.counts();
         st.collision_rows = c.rows;

@@ -29,7 +29,15 @@ pub const MAX_CLIENT_LEVELS: usize = hik_shm_types::MAX_CLIENT_LEVELS;
 pub const MAX_TASK_ROWS: usize = hik_shm_types::MAX_TASK_ROWS;
 
 /// Damping of the client levels of equality tasks unless configured (`control.task-damping`).
-pub const DEFAULT_TASK_DAMPING: f64 = 0.03;
+pub use hik_config::collision::DEFAULT_TASK_DAMPING;
+
+/// How fast a level's damping may change \[1/s\] (fully on or off in 0.1 s).
+const DAMPING_RATE: f64 = 10.0;
+
+/// A level presses against the levels above (is held by them, not by its damping) when their
+/// rows take up more than this share of its gradient
+/// ([`Hqp::pressure`](crate::solver::Hqp::pressure)).
+const PRESSING: f64 = 0.1;
 
 /// A client task in its slot: level, activity and the task.
 #[derive(Debug, Clone, PartialEq)]
@@ -139,7 +147,7 @@ pub enum Replaced {
 pub struct TaskId(pub u16);
 
 /// The cycle's state: model, collision model, tasks, solver and buffers.
-#[derive(Debug)]
+#[derive(Debug, Clone)]
 pub struct Controller {
     kin: Kinematics,
     collision: CollisionModel,
@@ -153,8 +161,9 @@ pub struct Controller {
     reports: Vec<TaskReport>,
     /// Solver level of each client level in the last step (`usize::MAX`: empty).
     solver_level: [usize; MAX_CLIENT_LEVELS],
-    /// Client levels solved with damping (they could not be met in the last steps).
-    level_damped: [bool; MAX_CLIENT_LEVELS],
+    /// How much each client level is damped, 0 to 1 (of the task damping), from how far it
+    /// was from being met in the last step (see `mark_levels`).
+    level_damped: [f64; MAX_CLIENT_LEVELS],
     times: StepTimes,
     shape: Vec<usize>,
     // Scratch.
@@ -203,7 +212,7 @@ impl Controller {
             tasks: (0..max_tasks).map(|_| None).collect(),
             reports: vec![TaskReport::default(); max_tasks],
             solver_level: [usize::MAX; MAX_CLIENT_LEVELS],
-            level_damped: [false; MAX_CLIENT_LEVELS],
+            level_damped: [1.0; MAX_CLIENT_LEVELS],
             times: StepTimes::default(),
             err: vec![0.0; nv.max(MAX_TASK_ROWS)],
             shape: Vec::with_capacity(levels),
@@ -426,7 +435,7 @@ impl Controller {
         // Levels above are never affected, so priorities stay strict.
         self.hqp.clear_damping();
         for (level, &k) in self.solver_level.iter().enumerate() {
-            if k == usize::MAX || !self.level_damped[level] {
+            if k == usize::MAX || self.level_damped[level] == 0.0 {
                 continue;
             }
             let equality_only = self.tasks.iter().flatten().all(|t| {
@@ -436,7 +445,7 @@ impl Controller {
                         && !matches!(t.task.kind, TaskKind::SupportPolygon { .. }))
             });
             if equality_only {
-                self.hqp.set_damping(k, self.task_damping);
+                self.hqp.set_damping(k, self.task_damping * self.level_damped[level]);
             }
         }
         // Level 0: joint limits.
@@ -452,6 +461,13 @@ impl Controller {
         debug_assert_eq!(st, TaskStatus::Ok);
         for i in 0..nv {
             self.hqp.set_row(i, &self.a[i * nv..(i + 1) * nv], self.lo[i], self.hi[i]);
+        }
+        // A joint's row shapes the damping of unmet levels (its direction taken out of theirs)
+        // only while its position limit bounds it: at the velocity limit alone it is a rate
+        // bound, which a well-damped level does not reach.
+        for (i, l) in self.kin.limits().iter().enumerate() {
+            let (lo, hi) = (self.lo[i], self.hi[i]);
+            self.hqp.set_shapes_damping(i, hi < l.velocity || lo > -l.velocity);
         }
         // Level 1: collision rows.
         self.collision.write_rows_into(&self.kin, &mut self.hqp, nv);
@@ -508,7 +524,7 @@ impl Controller {
         self.mark_levels();
         match self.solve_status {
             SolveStatus::Optimal => {}
-            SolveStatus::MaxIterations => flags.solver_fallback = true,
+            SolveStatus::MaxIterations | SolveStatus::Suboptimal => flags.solver_fallback = true,
             SolveStatus::InvalidInput => {
                 flags.hold = true;
                 return flags;
@@ -536,15 +552,25 @@ impl Controller {
         flags
     }
 
-    /// Level satisfaction of every active client task after a solve: the level's remaining
-    /// violation is at most 5 % of what it asks of a robot at rest (the violation of its rows at
-    /// q̇ = 0), plus rounding. Also decides which levels the next step damps: above 10 % a
-    /// level is damped, below 2 % exact again (hysteresis, so that it does not toggle).
+    /// Level satisfaction of every active client task after a solve, and how much the next
+    /// step damps each level.
+    ///
+    /// The ratio of a level is its remaining violation over what it asks of a robot at rest
+    /// (the violation of its rows at q̇ = 0). Its damping (of `task-damping`) follows the ratio
+    /// smoothly: none up to 2 %, full from 10 %, a smoothstep between, moving at most
+    /// `DAMPING_RATE` per second both ways, so that it never switches abruptly; a level that
+    /// appears starts fully damped (its first commands, often from a near-singular pose, stay
+    /// bounded). A level is met when its ratio is at most 5 %, or when it moves freely: the rows
+    /// above take up at most `PRESSING` of its gradient ([`Hqp::pressure`](crate::solver::Hqp::pressure)), so only its own
+    /// damping keeps it from the exact step and it converges. Ratio and pressure are properties
+    /// of the level's own optimum, which the levels below never change: the damping of a level
+    /// is a function of it and the levels above only.
     fn mark_levels(&mut self) {
         let mut ratio = [0.0f64; MAX_CLIENT_LEVELS];
+        let mut free = [false; MAX_CLIENT_LEVELS];
         for (level, &k) in self.solver_level.iter().enumerate() {
             if k == usize::MAX {
-                self.level_damped[level] = false;
+                self.level_damped[level] = 1.0;
                 continue;
             }
             let (mut demand, mut scale) = (0.0f64, 1.0f64);
@@ -562,17 +588,26 @@ impl Controller {
             } else {
                 0.0
             };
-            if ratio[level] > 0.10 {
-                self.level_damped[level] = true;
-            } else if ratio[level] < 0.02 {
-                self.level_damped[level] = false;
-            }
+            let smooth = |v: f64, a: f64, b: f64| {
+                let u = ((v - a) / (b - a)).clamp(0.0, 1.0);
+                u * u * (3.0 - 2.0 * u)
+            };
+            // The damping follows the ratio (a smooth function of it) at most at DAMPING_RATE
+            // per second both ways. A level whose damping takes up most of its gradient (the
+            // rows above take less than PRESSING of it) moves freely: it converges, only more
+            // slowly than undamped, and counts as met.
+            free[level] = self.hqp.pressure(k) <= PRESSING;
+            let target = smooth(ratio[level], 0.02, 0.10);
+            let step = DAMPING_RATE * self.period;
+            let now = self.level_damped[level];
+            self.level_damped[level] = now + (target - now).clamp(-step, step);
         }
         for (ct, report) in self.tasks.iter().zip(&mut self.reports) {
             let Some(ct) = ct else { continue };
             let level = usize::from(ct.level);
-            report.level_satisfied =
-                ct.active && self.solver_level[level] != usize::MAX && ratio[level] <= 0.05;
+            report.level_satisfied = ct.active
+                && self.solver_level[level] != usize::MAX
+                && (ratio[level] <= 0.05 || free[level]);
         }
     }
 }

@@ -7,8 +7,10 @@
 //! robot = "builtin:reem-like"          # configuration (a path is relative to this file)
 //! duration = 3.0                        # simulated time [s]
 //! # rate-hz = 100.0                     # override the configured rate
+//! # rates-hz = [100.0, 250.0, 1000.0]   # or: one run per rate (each with the variants below)
 //! # approach-speeds = [0.25, 0.5, 1.0]  # one run per collision ξ [m/s] (a gain study)
-//! # obstacle-speeds = [0.1, 0.3, 0.5]   # one run per obstacle speed [m/s] (motions scaled)
+//! # obstacle-speeds = [0.1, 0.3, 0.5]   # one run per obstacle speed [m/s]: every motion of
+//! #                                     # every obstacle keeps its path and moves at that speed
 //! # compare-without = 1                 # also run without task 1; compare the others' errors
 //!
 //! [initial]                             # joint positions [rad | m] (default: posture reference)
@@ -25,6 +27,20 @@
 //! shape = "sphere"                      # sphere | capsule | box
 //! size = [0.06, 0.0, 0.0]               # radius | radius, half length | half extents [m]
 //! position = [0.45, 0.0, 0.2]
+//! # orientation = [0.0, 0.0, 0.0, 1.0]  # [x, y, z, w]
+//! # angular-velocity = [0.0, 0.0, 1.0]  # rotation about its centre, world frame [rad/s]
+//! # appear = 1.0                        # sent from this time on [s] (default: from the start)
+//! # vanish = 3.0                        # removed (ttl 0) at this time [s]
+//! # ttl = 0.1                           # ttl of its messages [s] (default: never expires)
+//!
+//! # [measurement]                       # what the controller sees; the robot, the obstacles
+//! # joint-latency = 0.002               # and the recorded distances are the truth. Latency [s]
+//! # joint-noise = 0.001                 # (whole cycles), Gaussian noise (standard deviation,
+//! # joint-dropout = 0.01                # rad | m), the probability that a cycle's message is
+//! # obstacle-latency = 0.02             # lost (per obstacle for obstacle messages)
+//! # obstacle-noise = 0.002
+//! # obstacle-dropout = 0.05
+//! # seed = 1
 //!
 //! [[motion]]                            # a straight line at constant speed, from t = start
 //! task = 0                              # to t = end (or `obstacle = 1`)
@@ -47,6 +63,7 @@ use serde::Deserialize;
 use super::OfflineError;
 use crate::collision::{DamperParams, capsule_distance, obstacle_distance, obstacle_from_msg};
 use crate::control::{ClientTask, Controller, Cycle, Replaced};
+use crate::model::{Kinematics, LinkId};
 use crate::setup::LoadedRobot;
 use crate::tasks::wire::task_from_spec;
 
@@ -78,9 +95,47 @@ pub struct ObstacleEntry {
     pub size: [f64; 3],
     /// Start position \[m\].
     pub position: [f64; 3],
-    /// Orientation `[x, y, z, w]`.
+    /// Orientation `[x, y, z, w]` at the start (world frame).
     #[serde(default = "identity")]
     pub orientation: [f64; 4],
+    /// Rotation about its centre, world frame \[rad/s\] (sent as its angular velocity).
+    #[serde(default)]
+    pub angular_velocity: [f64; 3],
+    /// Time it appears (first sent) \[s\]; default: from the start.
+    pub appear: Option<f64>,
+    /// Time it vanishes (a ttl-0 message removes it) \[s\]; default: never.
+    pub vanish: Option<f64>,
+    /// ttl of its messages \[s\]; default: never expires.
+    pub ttl: Option<f64>,
+}
+
+/// What the controller is given instead of the truth (`[measurement]`): delays, noise and lost
+/// messages of the joint state and of the obstacle poses. The kinematic robot, the obstacles and
+/// the recorded distances stay the truth.
+#[derive(Debug, Clone, PartialEq, Default, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub struct Measurement {
+    /// Age of the joint state the controller gets \[s\] (rounded to whole cycles).
+    #[serde(default)]
+    pub joint_latency: f64,
+    /// Standard deviation of the Gaussian noise on each joint position \[rad | m\].
+    #[serde(default)]
+    pub joint_noise: f64,
+    /// Probability that a cycle's joint state is lost.
+    #[serde(default)]
+    pub joint_dropout: f64,
+    /// Age of the obstacle poses and velocities the controller gets \[s\].
+    #[serde(default)]
+    pub obstacle_latency: f64,
+    /// Standard deviation of the Gaussian noise on each obstacle position coordinate \[m\].
+    #[serde(default)]
+    pub obstacle_noise: f64,
+    /// Probability that an obstacle's entry is missing from a cycle's message.
+    #[serde(default)]
+    pub obstacle_dropout: f64,
+    /// Seed of the noise and the losses.
+    #[serde(default)]
+    pub seed: u64,
 }
 
 fn identity() -> [f64; 4] {
@@ -118,10 +173,15 @@ pub struct Scenario {
     pub duration: f64,
     /// Control rate override \[Hz\].
     pub rate_hz: Option<f64>,
+    /// One run per control rate \[Hz\] (instead of `rate-hz`).
+    #[serde(default)]
+    pub rates_hz: Vec<f64>,
     /// Collision ξ values, one run each.
     #[serde(default)]
     pub approach_speeds: Vec<f64>,
-    /// Obstacle speeds, one run each (motions keep their path, their duration scales).
+    /// Obstacle speeds, one run each: every motion of every obstacle keeps its path and start
+    /// and moves at this speed (a motion that would start before the previous one of its
+    /// obstacle ended waits for it).
     #[serde(default)]
     pub obstacle_speeds: Vec<f64>,
     /// Run again without this task and compare the other tasks' errors.
@@ -143,6 +203,9 @@ pub struct Scenario {
     /// Motions.
     #[serde(default)]
     pub motion: Vec<MotionEntry>,
+    /// Measurement delays, noise and losses.
+    #[serde(default)]
+    pub measurement: Measurement,
 }
 
 fn default_robot() -> String {
@@ -177,13 +240,23 @@ pub struct Trace {
     pub joints: Vec<String>,
     /// `qdot[c][k]`: velocity of joint c \[rad/s | m/s\].
     pub qdot: Vec<Vec<f64>>,
+    /// `q[c][k]`: true position of joint c at step k \[rad | m\].
+    pub q: Vec<Vec<f64>>,
+    /// `witness[i][k]`: the two witness points of item i at step k, world frame
+    /// (`[x1, y1, z1, x2, y2, z2]`, on the first and the second body) \[m\].
+    pub witness: Vec<Vec<[f64; 6]>>,
+    /// `flags[k]`: the command flags of step k (`hik_shm_types::CMD_*`).
+    pub flags: Vec<u32>,
     /// Velocity limit of each joint \[rad/s | m/s\].
     pub vmax: Vec<f64>,
     /// Steps where the solver did not certify optimality.
     pub fallbacks: usize,
-    /// The largest obstacle speed the robot can escape at the start (Σ |nᵀJ_c| v_max,c over
-    /// the nearest obstacle's normal), if there is an obstacle \[m/s\].
-    pub escape_speed: Option<f64>,
+    /// `escape[i]`: for a body–obstacle item, the largest speed at which the joint velocity
+    /// limits let the body move away from the obstacle where it first came within the influence
+    /// distance: Σ_c |nᵀ J_c(p)| v_max,c, with n the normal and p the body's witness point of
+    /// the exact distance at that step (true state). None for self pairs and items never
+    /// within reach \[m/s\].
+    pub escape: Vec<Option<f64>>,
     /// The collision ξ of the run \[m/s\].
     pub approach_speed: f64,
     /// The obstacle speed of the run, if swept \[m/s\].
@@ -243,20 +316,47 @@ impl Trace {
         worst
     }
 
-    /// Velocity reversals: steps at which a joint's velocity changes sign by more than half
-    /// its limit from one cycle to the next (bang-bang chatter), over all joints.
+    /// Velocity reversals: steps at which some joint's velocity changes sign by more than half
+    /// its limit from one cycle to the next (bang-bang chatter). Counted per step, whatever
+    /// the number of joints reversing in it.
     pub fn reversals(&self) -> usize {
         let off = self.qdot.len() - self.vmax.len();
-        self.vmax
+        let steps = self.t.len();
+        (1..steps)
+            .filter(|&k| {
+                self.vmax.iter().enumerate().any(|(c, &vm)| {
+                    let (a, b) = (self.qdot[off + c][k - 1], self.qdot[off + c][k]);
+                    a * b < 0.0 && (a - b).abs() > 0.5 * vm
+                })
+            })
+            .count()
+    }
+
+    /// The escape speed of the body–obstacle item that came closest (smallest margin to d_s)
+    /// among those within reach, and that item \[m/s\].
+    pub fn escape_speed(&self) -> Option<(f64, usize)> {
+        self.escape
             .iter()
             .enumerate()
-            .map(|(c, &vm)| {
-                self.qdot[off + c]
-                    .windows(2)
-                    .filter(|w| w[0] * w[1] < 0.0 && (w[0] - w[1]).abs() > 0.5 * vm)
-                    .count()
-            })
-            .sum()
+            .filter_map(|(i, e)| e.map(|e| (e, i)))
+            .min_by(|a, b| self.item_margin(a.1).total_cmp(&self.item_margin(b.1)))
+    }
+
+    /// Whether the obstacle speed is below the escape speed of every body–obstacle item that
+    /// came within `near` of d_s (the bodies it threatened); None without an obstacle speed.
+    pub fn escapable(&self, near: f64) -> Option<bool> {
+        let v = self.obstacle_speed?;
+        Some(
+            self.escape
+                .iter()
+                .enumerate()
+                .all(|(i, e)| e.is_none_or(|e| v < e || self.item_margin(i) > near)),
+        )
+    }
+
+    /// Smallest margin to the safety distance of item i over the run \[m\] (d − d_s).
+    pub fn item_margin(&self, i: usize) -> f64 {
+        self.distance[i].iter().fold(f64::INFINITY, |m, &d| m.min(d - self.items[i].safety))
     }
 
     /// Items that came within their influence distance.
@@ -301,7 +401,70 @@ pub fn load(path: &Path) -> Result<(Scenario, LoadedRobot), OfflineError> {
     if !(sc.duration.is_finite() && sc.duration > 0.0 && sc.duration <= 3600.0) {
         return Err(super::input_err(&file, "duration", "a duration in (0, 3600] s"));
     }
+    check_measurement(&sc.measurement, &file)?;
+    for (i, o) in sc.obstacle.iter().enumerate() {
+        check_obstacle(o, &format!("obstacle[{i}]"), &file)?;
+    }
     Ok((sc, robot))
+}
+
+fn check_measurement(m: &Measurement, file: &str) -> Result<(), OfflineError> {
+    let times = [("joint-latency", m.joint_latency), ("obstacle-latency", m.obstacle_latency)];
+    let sigmas = [("joint-noise", m.joint_noise), ("obstacle-noise", m.obstacle_noise)];
+    let chances = [("joint-dropout", m.joint_dropout), ("obstacle-dropout", m.obstacle_dropout)];
+    for (key, v) in times {
+        if !(v.is_finite() && (0.0..=1.0).contains(&v)) {
+            return Err(super::input_err(
+                file,
+                format!("measurement.{key}"),
+                "a latency in [0, 1] s",
+            ));
+        }
+    }
+    for (key, v) in sigmas {
+        if !(v.is_finite() && (0.0..=0.1).contains(&v)) {
+            return Err(super::input_err(
+                file,
+                format!("measurement.{key}"),
+                "a standard deviation in [0, 0.1] (rad | m)",
+            ));
+        }
+    }
+    for (key, v) in chances {
+        if !(v.is_finite() && (0.0..1.0).contains(&v)) {
+            return Err(super::input_err(
+                file,
+                format!("measurement.{key}"),
+                "a probability in [0, 1)",
+            ));
+        }
+    }
+    Ok(())
+}
+
+fn check_obstacle(o: &ObstacleEntry, key: &str, file: &str) -> Result<(), OfflineError> {
+    let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
+    if !finite(&o.angular_velocity) {
+        return Err(super::input_err(file, format!("{key}.angular-velocity"), "finite [rad/s]"));
+    }
+    for (name, v) in [("appear", o.appear), ("vanish", o.vanish)] {
+        if v.is_some_and(|v| !v.is_finite()) {
+            return Err(super::input_err(file, format!("{key}.{name}"), "a finite time [s]"));
+        }
+    }
+    if let (Some(a), Some(v)) = (o.appear, o.vanish)
+        && v <= a
+    {
+        return Err(super::input_err(file, format!("{key}.vanish"), "after `appear`"));
+    }
+    if o.ttl.is_some_and(|t| !(t.is_finite() && t > 0.0)) {
+        return Err(super::input_err(file, format!("{key}.ttl"), "a positive time [s]"));
+    }
+    let track = Track { entry: o, motions: Vec::new(), times: Vec::new() };
+    obstacle_from_msg(&track.message(0.0, [0.0; 3])).map_err(|e| {
+        super::input_err(file, key.to_owned(), format!("not a valid obstacle ({e:?}): sizes in (0, 100] m, finite numbers, a non-zero quaternion"))
+    })?;
+    Ok(())
 }
 
 fn spec_of(
@@ -325,22 +488,10 @@ fn spec_of(
 
 /// Position and velocity of a moving thing at time t: it starts at `from`; each motion (in
 /// order of start time) moves it in a straight line from where the previous one left it to
-/// `to`, between `start` and `start + (end − start) · time_scale`.
-fn along(from: [f64; 3], ms: &[&MotionEntry], t: f64, time_scale: f64) -> ([f64; 3], [f64; 3]) {
-    let mut p = from;
-    let mut v = [0.0; 3];
-    for m in ms {
-        let (s, e) = (m.start, m.start + (m.end - m.start) * time_scale);
-        if t <= s {
-            break;
-        }
-        let f = if t >= e { 1.0 } else { (t - s) / (e - s) };
-        let p0 = p;
-        let to = end_of(m, p0);
-        p = std::array::from_fn(|k| p0[k] + f * (to[k] - p0[k]));
-        v = if t < e { std::array::from_fn(|k| (to[k] - p0[k]) / (e - s)) } else { [0.0; 3] };
-    }
-    (p, v)
+/// `to`, between `start` and `end`.
+fn along(from: [f64; 3], ms: &[&MotionEntry], t: f64) -> ([f64; 3], [f64; 3]) {
+    let times: Vec<(f64, f64)> = ms.iter().map(|m| (m.start, m.end)).collect();
+    along_times(from, ms, &times, t)
 }
 
 /// Where motion `m` ends when it starts at `from`.
@@ -364,20 +515,139 @@ fn motions_of(sc: &Scenario, task: Option<usize>, obstacle: Option<u32>) -> Vec<
     ms
 }
 
-/// Run one variant.
-#[allow(clippy::too_many_arguments)]
+/// An obstacle of a run: its motions, their times at the run's obstacle speed, its presence.
+struct Track<'a> {
+    entry: &'a ObstacleEntry,
+    motions: Vec<&'a MotionEntry>,
+    /// (start, end) of each motion \[s\].
+    times: Vec<(f64, f64)>,
+}
+
+impl<'a> Track<'a> {
+    /// Every motion keeps its start (or waits for the previous one) and, with a speed, moves
+    /// along its path at that speed.
+    fn new(sc: &'a Scenario, entry: &'a ObstacleEntry, speed: Option<f64>) -> Self {
+        let motions = motions_of(sc, None, Some(entry.id));
+        let mut times = Vec::with_capacity(motions.len());
+        let (mut from, mut free_at) = (entry.position, f64::NEG_INFINITY);
+        for m in &motions {
+            let to = end_of(m, from);
+            let len = (0..3).map(|k| (to[k] - from[k]).powi(2)).sum::<f64>().sqrt();
+            let (start, end) = match speed {
+                Some(v) if v > 0.0 && len > 0.0 => {
+                    let start = m.start.max(free_at);
+                    (start, start + len / v)
+                }
+                _ => (m.start, m.end),
+            };
+            times.push((start, end));
+            free_at = end;
+            from = to;
+        }
+        Self { entry, motions, times }
+    }
+
+    /// Whether it exists at t.
+    fn present(&self, t: f64) -> bool {
+        self.entry.appear.is_none_or(|a| t >= a) && self.entry.vanish.is_none_or(|v| t < v)
+    }
+
+    /// Position, linear velocity and orientation `[x, y, z, w]` at t (world frame).
+    fn pose(&self, t: f64) -> ([f64; 3], [f64; 3], [f64; 4]) {
+        let (p, v) = along_times(self.entry.position, &self.motions, &self.times, t);
+        let w = nalgebra::Vector3::from(self.entry.angular_velocity);
+        let o = self.entry.orientation;
+        let q0 = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+            o[3], o[0], o[1], o[2],
+        ));
+        let q = nalgebra::UnitQuaternion::from_scaled_axis(w * t.max(0.0)) * q0;
+        (p, v, [q.i, q.j, q.k, q.w])
+    }
+
+    /// Its message at t, `noise` added to the position.
+    fn message(&self, t: f64, noise: [f64; 3]) -> ObstacleMsg {
+        let (p, v, o) = self.pose(t);
+        let e = self.entry;
+        ObstacleMsg {
+            id: e.id,
+            shape: match e.shape {
+                ShapeName::Sphere => ShapeCode::Sphere,
+                ShapeName::Capsule => ShapeCode::Capsule,
+                ShapeName::Box => ShapeCode::Box,
+            } as u32,
+            size: e.size,
+            position: std::array::from_fn(|k| p[k] + noise[k]),
+            orientation: o,
+            linear_velocity: v,
+            angular_velocity: e.angular_velocity,
+            ttl_s: e.ttl.unwrap_or(1e9),
+        }
+    }
+}
+
+/// Position and velocity at t along motions `ms` with their (start, end) times.
+fn along_times(
+    from: [f64; 3],
+    ms: &[&MotionEntry],
+    times: &[(f64, f64)],
+    t: f64,
+) -> ([f64; 3], [f64; 3]) {
+    let mut p = from;
+    let mut v = [0.0; 3];
+    for (m, &(s, e)) in ms.iter().zip(times) {
+        if t <= s {
+            break;
+        }
+        let f = if t >= e { 1.0 } else { (t - s) / (e - s) };
+        let p0 = p;
+        let to = end_of(m, p0);
+        p = std::array::from_fn(|k| p0[k] + f * (to[k] - p0[k]));
+        v = if t < e { std::array::from_fn(|k| (to[k] - p0[k]) / (e - s)) } else { [0.0; 3] };
+    }
+    (p, v)
+}
+
+/// Seeded Gaussian noise and losses of a run's measurements.
+struct Noise(crate::solver::problems::SplitMix64);
+
+impl Noise {
+    /// A standard-normal sample times `sigma` (Box–Muller); 0 without drawing when sigma is 0.
+    fn gauss(&mut self, sigma: f64) -> f64 {
+        if sigma <= 0.0 {
+            return 0.0;
+        }
+        let u1 = self.0.uniform(f64::MIN_POSITIVE, 1.0);
+        let u2 = self.0.uniform(0.0, 1.0);
+        sigma * (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+    }
+
+    /// True with probability p.
+    fn lost(&mut self, p: f64) -> bool {
+        p > 0.0 && self.0.uniform(0.0, 1.0) < p
+    }
+}
+
+/// One run of a scenario: its rate, collision ξ and obstacle speed.
+struct Variant {
+    rate: Option<f64>,
+    approach: Option<f64>,
+    obstacle_speed: Option<f64>,
+    label: String,
+}
+
+/// Run one variant; with `shadow`, also the controller without that task at the same states.
 fn run_one(
     sc: &Scenario,
     robot: &LoadedRobot,
     specs: &[Option<TaskSpec>],
     initial: &[f64],
-    approach: Option<f64>,
-    obstacle_speed: Option<f64>,
+    variant: &Variant,
     shadow: Option<usize>,
-    label: String,
 ) -> Trace {
+    let Variant { rate, approach, obstacle_speed, .. } = *variant;
+    let label = variant.label.clone();
     let mut robot = robot.clone();
-    if let Some(rate) = sc.rate_hz {
+    if let Some(rate) = rate {
         robot.config.rate_hz = rate;
         robot.config.period_s = 1.0 / rate;
     }
@@ -402,21 +672,15 @@ fn run_one(
             assert!(matches!(r, Replaced::Done(None)), "slot {slot}");
         }
     }
-    // Obstacle speed: each obstacle motion keeps its path; its duration scales.
-    let scale_of = |m: &MotionEntry, from: [f64; 3]| match obstacle_speed {
-        Some(v) if v > 0.0 => {
-            let to = end_of(m, from);
-            let len = (0..3).map(|k| (to[k] - from[k]).powi(2)).sum::<f64>().sqrt();
-            let base = len / (m.end - m.start);
-            if base > 0.0 { base / v } else { 1.0 }
-        }
-        _ => 1.0,
-    };
-    let model = cycle.controller().collision_ref().clone();
-    let names = cycle.controller().kinematics().link_names().to_vec();
+    let tracks: Vec<Track<'_>> =
+        sc.obstacle.iter().map(|o| Track::new(sc, o, obstacle_speed)).collect();
+    // The truth: the robot's own kinematics and capsules, whatever the controller is told.
+    let mut truth_kin = kin.clone();
+    let mut truth = cycle.controller().collision_ref().clone();
+    let names = kin.link_names().to_vec();
     let mut items = Vec::new();
-    for p in model.pairs() {
-        let b = model.bodies();
+    for p in truth.pairs() {
+        let b = truth.bodies();
         items.push(Item {
             name: format!(
                 "{} / {}",
@@ -430,8 +694,7 @@ fn run_one(
     let op =
         crate::collision::setup::model(&robot).map(|m| m.obstacle_params()).unwrap_or_default();
     let op = DamperParams { approach_speed: approach.unwrap_or(op.approach_speed), ..op };
-    for (b, body) in model.bodies().iter().enumerate() {
-        let _ = b;
+    for body in truth.bodies() {
         for o in &sc.obstacle {
             items.push(Item {
                 name: format!("{} / obstacle {}", names[body.link.index()], o.id),
@@ -442,6 +705,7 @@ fn run_one(
     }
     let steps = (sc.duration / dt).round() as usize;
     let n_items = items.len();
+    let nq = kin.nq();
     let mut trace = Trace {
         label,
         t: Vec::with_capacity(steps),
@@ -450,9 +714,12 @@ fn run_one(
         error: vec![Vec::with_capacity(steps); specs.len()],
         joints: kin.joint_names().to_vec(),
         qdot: vec![Vec::with_capacity(steps); kin.nv()],
+        q: vec![Vec::with_capacity(steps); nq],
+        witness: vec![Vec::with_capacity(steps); n_items],
+        flags: Vec::with_capacity(steps),
         vmax: kin.limits().iter().map(|l| l.velocity).collect(),
         fallbacks: 0,
-        escape_speed: None,
+        escape: vec![None; n_items],
         approach_speed: op.approach_speed,
         obstacle_speed,
         hierarchy_velocity_deviation: shadow.map(|_| 0.0),
@@ -469,7 +736,7 @@ fn run_one(
         c
     });
     let mut shadow_cmd = Command::zeroed();
-    let points: Vec<Option<(crate::model::LinkId, nalgebra::Vector3<f64>)>> = specs
+    let points: Vec<Option<(LinkId, nalgebra::Vector3<f64>)>> = specs
         .iter()
         .map(|s| {
             s.and_then(|s| {
@@ -480,15 +747,22 @@ fn run_one(
         })
         .collect();
     let mut jac = vec![0.0; 6 * kin.nv()];
-    let nq = kin.nq();
+    let ms = &sc.measurement;
+    let mut noise = Noise(crate::solver::problems::SplitMix64::new(ms.seed));
+    // True joint positions of the last `lag + 1` steps (the newest last).
+    let lag = (ms.joint_latency.max(0.0) / dt).round() as usize;
+    let mut q_true = initial.to_vec();
+    let mut history: std::collections::VecDeque<Vec<f64>> =
+        std::collections::VecDeque::with_capacity(lag + 1);
     let mut state = JointState::zeroed();
     state.dof = nq as u32;
-    state.position[..nq].copy_from_slice(initial);
     let mut cmd = Command::zeroed();
     let mut status = hik_shm_types::Status::zeroed();
-    let np = model.pairs().len();
-    let nb = model.bodies().len();
-    let mut obstacles_now: Vec<Option<crate::collision::Obstacle>> = vec![None; sc.obstacle.len()];
+    let np = truth.pairs().len();
+    let nb = truth.bodies().len();
+    let no = sc.obstacle.len();
+    let mut obstacles_now: Vec<Option<crate::collision::Obstacle>> = vec![None; no];
+    let mut removed = vec![false; no];
     for k in 0..steps {
         let t = k as f64 * dt;
         // Targets along their motions.
@@ -497,7 +771,7 @@ fn run_one(
             let ms = motions_of(sc, Some(j), None);
             if !ms.is_empty() {
                 let mut moved = *s;
-                moved.position = along(s.position, &ms, t, 1.0).0;
+                moved.position = along(s.position, &ms, t).0;
                 let (level, active, task) = task_from_spec(&moved, &kin).expect("checked");
                 if let Some(sh) = shadow_cycle.as_mut().filter(|_| shadow != Some(j)) {
                     let _ =
@@ -506,41 +780,64 @@ fn run_one(
                 let _ = cycle.replace_task(j, Some(ClientTask { level, active, task }));
             }
         }
-        if !sc.obstacle.is_empty() {
+        // Obstacles: the truth now; the controller gets each one as it was `obstacle-latency`
+        // ago, with noise, unless its entry is lost; a vanished one is removed (ttl 0) once.
+        if no > 0 {
             let mut set = ObstacleSet::empty();
-            set.count = sc.obstacle.len() as u32;
-            for (slot, o) in set.obstacles.iter_mut().zip(&sc.obstacle) {
-                let ms = motions_of(sc, None, Some(o.id));
-                let scale = ms.first().map_or(1.0, |m| scale_of(m, o.position));
-                let (position, velocity) = along(o.position, &ms, t, scale);
-                *slot = ObstacleMsg {
-                    id: o.id,
-                    shape: match o.shape {
-                        ShapeName::Sphere => ShapeCode::Sphere,
-                        ShapeName::Capsule => ShapeCode::Capsule,
-                        ShapeName::Box => ShapeCode::Box,
-                    } as u32,
-                    size: o.size,
-                    position,
-                    orientation: o.orientation,
-                    linear_velocity: velocity,
-                    angular_velocity: [0.0; 3],
-                    ttl_s: 1e9,
+            let mut n = 0;
+            let tm = t - ms.obstacle_latency.max(0.0);
+            for (o, tr) in tracks.iter().enumerate() {
+                obstacles_now[o] = tr
+                    .present(t)
+                    .then(|| {
+                        let (p, v, q) = tr.pose(t);
+                        let mut m = tr.message(t, [0.0; 3]);
+                        (m.position, m.linear_velocity, m.orientation) = (p, v, q);
+                        obstacle_from_msg(&m).ok()
+                    })
+                    .flatten();
+                let gone = tr.entry.vanish.is_some_and(|v| tm >= v);
+                let msg = if gone {
+                    if removed[o] {
+                        continue;
+                    }
+                    removed[o] = true;
+                    ObstacleMsg { ttl_s: 0.0, ..tr.message(tm, [0.0; 3]) }
+                } else if tr.present(tm) {
+                    let e = std::array::from_fn(|_| noise.gauss(ms.obstacle_noise));
+                    if noise.lost(ms.obstacle_dropout) {
+                        continue;
+                    }
+                    tr.message(tm, e)
+                } else {
+                    continue;
                 };
+                set.obstacles[n] = msg;
+                n += 1;
             }
+            set.count = n as u32;
             cycle.on_obstacles(&set, t);
             if let Some(sh) = shadow_cycle.as_mut() {
                 sh.on_obstacles(&set, t);
             }
-            for (slot, m) in obstacles_now.iter_mut().zip(&set.obstacles) {
-                *slot = obstacle_from_msg(m).ok();
+        }
+        // Joint state: as it was `joint-latency` ago, with noise, unless lost.
+        if history.len() == lag + 1 {
+            history.pop_front();
+        }
+        history.push_back(q_true.clone());
+        state.sequence = k as u64;
+        for (p, &v) in state.position[..nq].iter_mut().zip(&history[0]) {
+            *p = v + noise.gauss(ms.joint_noise);
+        }
+        if !noise.lost(ms.joint_dropout) {
+            cycle.on_joint_state(&state, k as u64);
+            if let Some(sh) = shadow_cycle.as_mut() {
+                sh.on_joint_state(&state, k as u64);
             }
         }
-        state.sequence = k as u64;
-        cycle.on_joint_state(&state, k as u64);
         cycle.step(k as u64, t, false, &mut cmd);
         if let Some(sh) = shadow_cycle.as_mut() {
-            sh.on_joint_state(&state, k as u64);
             sh.step(k as u64, t, false, &mut shadow_cmd);
             let kk = cycle.controller().kinematics();
             let nv = kk.nv();
@@ -560,25 +857,40 @@ fn run_one(
         if cmd.flags & hik_shm_types::CMD_SOLVER_FALLBACK != 0 {
             trace.fallbacks += 1;
         }
-        // Record the state the step saw: exact distances of every item (the cycle itself only
-        // bounds the pairs its broad phase finds far).
-        let col = cycle.controller().collision_ref();
+        // Record the true state of the step: exact distances and witness points of every item
+        // (the cycle itself only bounds the pairs its broad phase finds far).
+        truth_kin.update(&q_true);
+        truth.update(&truth_kin);
         trace.t.push(t);
-        for (i, p) in col.pairs().iter().enumerate() {
-            let (a, b) =
-                (col.world_capsule(usize::from(p.first)), col.world_capsule(usize::from(p.second)));
-            trace.distance[i].push(capsule_distance(a, b, None).distance);
+        trace.flags.push(cmd.flags);
+        let mut record = |i: usize, pr: Option<crate::collision::Proximity>| {
+            let (d, w) = pr.map_or((f64::INFINITY, [f64::NAN; 6]), |pr| {
+                let (a, b) = (pr.witness1, pr.witness2);
+                (pr.distance, [a.x, a.y, a.z, b.x, b.y, b.z])
+            });
+            trace.distance[i].push(d);
+            trace.witness[i].push(w);
+        };
+        for (i, p) in truth.pairs().iter().enumerate() {
+            let (a, b) = (
+                truth.world_capsule(usize::from(p.first)),
+                truth.world_capsule(usize::from(p.second)),
+            );
+            record(i, Some(capsule_distance(a, b, None)));
         }
         for b in 0..nb {
             for (o, slot) in obstacles_now.iter().enumerate() {
-                let d = slot.as_ref().map_or(f64::INFINITY, |ob| {
-                    obstacle_distance(col.world_capsule(b), ob, None).distance
-                });
-                trace.distance[np + b * sc.obstacle.len() + o].push(d);
+                let i = np + b * no + o;
+                let pr =
+                    slot.as_ref().map(|ob| obstacle_distance(truth.world_capsule(b), ob, None));
+                if let Some(pr) = pr.filter(|pr| pr.distance < trace.items[i].influence)
+                    && trace.escape[i].is_none()
+                {
+                    let link = truth.bodies()[b].link;
+                    trace.escape[i] = Some(escape_speed(&truth_kin, link, &pr));
+                }
+                record(i, pr);
             }
-        }
-        if k == 0 && !sc.obstacle.is_empty() {
-            trace.escape_speed = escape_speed(cycle.controller(), nb, sc.obstacle.len());
         }
         cycle.fill_status(&mut status);
         for (j, s) in specs.iter().enumerate() {
@@ -595,36 +907,25 @@ fn run_one(
         for c in 0..kin.nv() {
             trace.qdot[c].push(cmd.velocity[c]);
         }
+        for c in 0..nq {
+            trace.q[c].push(q_true[c]);
+        }
         // The kinematic robot follows the command.
-        for (p, v) in state.position[..nq].iter_mut().zip(&cmd.velocity[kin.nv() - nq..]) {
+        for (p, v) in q_true.iter_mut().zip(&cmd.velocity[kin.nv() - nq..]) {
             *p += v * dt;
         }
     }
     trace
 }
 
-/// The largest speed along the nearest body–obstacle normal that the joint velocity limits
-/// allow the body to move away at: Σ_c |nᵀ J_c| v_max,c.
-fn escape_speed(ctl: &Controller, bodies: usize, obstacles: usize) -> Option<f64> {
-    let col = ctl.collision_ref();
-    let kin = ctl.kinematics();
-    let (mut best, mut at) = (f64::INFINITY, None);
-    for b in 0..bodies {
-        for o in 0..obstacles {
-            let st = col.obstacle_status(b, o);
-            if st.distance < best {
-                best = st.distance;
-                at = Some((b, st.proximity));
-            }
-        }
-    }
-    let (b, prox) = at?;
-    let link = col.bodies()[b].link;
+/// The largest speed along the normal of `pr` at which the joint velocity limits let the
+/// body's witness point move: Σ_c |nᵀ J_c(p)| v_max,c \[m/s\].
+fn escape_speed(kin: &Kinematics, link: LinkId, pr: &crate::collision::Proximity) -> f64 {
     let nv = kin.nv();
     let mut row = vec![0.0; nv];
-    kin.add_directional_row(link, &prox.p1, &prox.normal, 1.0, &mut row);
+    kin.add_directional_row(link, &pr.p1, &pr.normal, 1.0, &mut row);
     let base = nv - kin.limits().len();
-    Some(row[base..].iter().zip(kin.limits()).map(|(r, l)| r.abs() * l.velocity).sum())
+    row[base..].iter().zip(kin.limits()).map(|(r, l)| r.abs() * l.velocity).sum()
 }
 
 /// Run every variant of a scenario.
@@ -692,53 +993,65 @@ pub fn run(sc: &Scenario, robot: &LoadedRobot, file: &str) -> Result<Outcome, Of
             ));
         }
     }
-    let mut runs = Vec::new();
-    if !sc.approach_speeds.is_empty() {
-        for &xi in &sc.approach_speeds {
-            runs.push(run_one(
-                sc,
-                robot,
-                &specs,
-                &initial,
-                Some(xi),
-                None,
-                None,
-                format!("ξ = {xi} m/s"),
-            ));
-        }
-    } else if !sc.obstacle_speeds.is_empty() {
-        for &v in &sc.obstacle_speeds {
-            runs.push(run_one(
-                sc,
-                robot,
-                &specs,
-                &initial,
-                None,
-                Some(v),
-                None,
-                format!("obstacle {v} m/s"),
-            ));
-        }
-    } else {
-        runs.push(run_one(
-            sc,
-            robot,
-            &specs,
-            &initial,
-            None,
-            None,
-            sc.compare_without,
-            String::new(),
-        ));
+    if sc.compare_without.is_some_and(|w| w >= specs.len()) {
+        return Err(super::input_err(file, "compare-without", "not an index of [[task]]"));
     }
+    if let Some(i) = sc.rates_hz.iter().position(|r| !(r.is_finite() && *r >= 1.0 && *r <= 1e5)) {
+        return Err(super::input_err(file, format!("rates-hz[{i}]"), "a rate in [1, 100000] Hz"));
+    }
+    let rates: Vec<Option<f64>> = if sc.rates_hz.is_empty() {
+        vec![sc.rate_hz]
+    } else {
+        sc.rates_hz.iter().copied().map(Some).collect()
+    };
+    let mut variants = Vec::new();
+    for &rate in &rates {
+        let at = match rate.filter(|_| rates.len() > 1) {
+            Some(r) => format!("{r} Hz"),
+            None => String::new(),
+        };
+        let join = |a: &str, b: String| match (a.is_empty(), b.is_empty()) {
+            (true, _) => b,
+            (_, true) => a.to_owned(),
+            _ => format!("{a}, {b}"),
+        };
+        if !sc.approach_speeds.is_empty() {
+            for &xi in &sc.approach_speeds {
+                variants.push(Variant {
+                    rate,
+                    approach: Some(xi),
+                    obstacle_speed: None,
+                    label: join(&at, format!("ξ = {xi} m/s")),
+                });
+            }
+        } else if !sc.obstacle_speeds.is_empty() {
+            for &v in &sc.obstacle_speeds {
+                variants.push(Variant {
+                    rate,
+                    approach: None,
+                    obstacle_speed: Some(v),
+                    label: join(&at, format!("obstacle {v} m/s")),
+                });
+            }
+        } else {
+            variants.push(Variant { rate, approach: None, obstacle_speed: None, label: at });
+        }
+    }
+    let mut runs: Vec<Trace> = variants
+        .into_iter()
+        .map(|v| run_one(sc, robot, &specs, &initial, &v, sc.compare_without))
+        .collect();
     let mut hierarchy_deviation = None;
     if let Some(w) = sc.compare_without {
-        if w >= specs.len() {
-            return Err(super::input_err(file, "compare-without", "not an index of [[task]]"));
-        }
         let mut less = specs.clone();
         less[w] = None;
-        let r = run_one(sc, robot, &less, &initial, None, None, None, format!("without task {w}"));
+        let v = Variant {
+            rate: rates[0],
+            approach: None,
+            obstacle_speed: None,
+            label: format!("without task {w}"),
+        };
+        let r = run_one(sc, robot, &less, &initial, &v, None);
         let full = &runs[0];
         let mut dev = 0.0f64;
         for j in (0..specs.len()).filter(|&j| j != w) {
@@ -767,14 +1080,18 @@ pub fn summary(o: &Outcome) -> String {
             r.max_crossings(CROSSING_BAND),
             r.reversals(),
             r.fallbacks,
-            r.escape_speed
-                .map_or(String::new(), |v| format!(", escape speed at the start {v:.3} m/s")),
+            r.escape_speed().map_or(String::new(), |(v, i)| format!(
+                ", escape speed {v:.3} m/s ({}, where it came within reach)",
+                r.items[i].name
+            )),
         );
     }
-    if let Some(v) = o.runs.first().and_then(|r| r.hierarchy_velocity_deviation) {
+    for r in &o.runs {
+        let Some(v) = r.hierarchy_velocity_deviation else { continue };
+        let at = if r.label.is_empty() { String::new() } else { format!(" ({})", r.label) };
         let _ = writeln!(
             s,
-            "  higher-priority task velocity at each state, with vs without the lower task: max |Δ| {v:.3e} m/s"
+            "  higher-priority task velocity at each state, with vs without the lower task{at}: max |Δ| {v:.3e} m/s"
         );
     }
     if let Some(d) = o.hierarchy_deviation {
@@ -812,7 +1129,16 @@ pub fn write_report(o: &Outcome, dir: &Path) -> Result<Vec<PathBuf>, OfflineErro
         for j in &r.joints {
             let _ = write!(text, ",qd[{j}]");
         }
-        text.push('\n');
+        let nq = r.q.len();
+        for j in &r.joints[r.joints.len() - nq..] {
+            let _ = write!(text, ",q[{j}]");
+        }
+        for &i in &close {
+            for c in ["x1", "y1", "z1", "x2", "y2", "z2"] {
+                let _ = write!(text, ",w{c}[{}]", r.items[i].name);
+            }
+        }
+        text.push_str(",flags\n");
         for k in 0..r.t.len() {
             let _ = write!(text, "{:.4}", r.t[k]);
             for &i in &close {
@@ -824,7 +1150,15 @@ pub fn write_report(o: &Outcome, dir: &Path) -> Result<Vec<PathBuf>, OfflineErro
             for q in &r.qdot {
                 let _ = write!(text, ",{:.6}", q[k]);
             }
-            text.push('\n');
+            for q in &r.q {
+                let _ = write!(text, ",{:.6}", q[k]);
+            }
+            for &i in &close {
+                for v in r.witness[i][k] {
+                    let _ = write!(text, ",{v:.6}");
+                }
+            }
+            let _ = writeln!(text, ",{}", r.flags[k]);
         }
         std::fs::write(&csv, text).map_err(|e| io(e, &csv))?;
         files.push(csv);

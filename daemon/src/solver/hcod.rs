@@ -2,16 +2,22 @@
 
 const NONE: u32 = u32::MAX;
 
-/// Anti-cycling: a row removed this many times for the same objective in one solve is no
-/// longer a removal candidate for it (it stays active). Degenerate problems can bounce a row
-/// between a wrong-signed multiplier and a near-zero blocking step (seen with a damped last
-/// level); this bound ends that in a few iterations.
-const MAX_REMOVALS: u8 = 3;
+/// `frozen_by` of a row no objective has frozen.
+const UNFROZEN: u16 = u16::MAX;
 
-/// A row whose removal for a damped objective was undone (see [`Hqp::solve`]) is not offered
-/// to a damped objective again for this many following solves; then it is tried again, so that
-/// a removal that has become right is at most this many solves late.
-const HOLD_SOLVES: u8 = 4;
+/// Bland's rule (lowest index first, for removals and among equal blocking steps), under which
+/// a degenerate search cannot cycle, takes over a solve once this many active-set changes in a
+/// row have left x where it was (cycling needs such a run: every positive step lowers the
+/// objective), or a row has been removed [`BLAND_REMOVALS`] times for one objective. It is slow
+/// (it ignores how wrong a multiplier is), so it is kept for that case.
+const BLAND_AFTER_STILL: usize = 24;
+
+/// See [`BLAND_AFTER_STILL`].
+const BLAND_REMOVALS: u8 = 8;
+
+/// Times a solve may go back to a stage whose certificate the final check refused, before it
+/// ends with [`SolveStatus::Suboptimal`].
+const MAX_RESTARTS: usize = 3;
 
 /// Largest problem a solver instance accepts; everything is allocated for it in [`Hqp::new`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -97,6 +103,10 @@ pub enum SolveStatus {
     MaxIterations = 1,
     /// A row or bound held NaN, a bound was +∞ below / −∞ above, or lo > hi: x = 0.
     InvalidInput = 2,
+    /// The search ended, but the final check of its certificates failed and going back to the
+    /// refused stage did not mend it (three times): x keeps every level certified
+    /// before that stage, and is not claimed optimal below it.
+    Suboptimal = 3,
 }
 
 impl SolveStatus {
@@ -106,6 +116,7 @@ impl SolveStatus {
             Self::Optimal => "optimal",
             Self::MaxIterations => "max_iterations",
             Self::InvalidInput => "invalid_input",
+            Self::Suboptimal => "suboptimal",
         }
     }
 }
@@ -155,29 +166,49 @@ pub struct Hqp {
     p: usize,
     /// Row range of level k: level_start[k]..level_start[k + 1].
     level_start: Vec<usize>,
-    /// Rows, row-major, stride `cap.vars`.
+    /// Rows, row-major, stride `cap.vars`: the problem's rows first (`0..cap.rows`), then the
+    /// damping rows the solver makes for damped levels (`drow0..`, see `build_damping_rows`).
     a: Vec<f64>,
     lo: Vec<f64>,
     hi: Vec<f64>,
+    /// Index of the first damping row in `a` (= `cap.rows`).
+    drow0: usize,
+    /// Damping rows of level k: `drow0 + dstart[k] ..` `+ dlen[k]`.
+    dstart: Vec<usize>,
+    dlen: Vec<usize>,
+    /// The objective a row was frozen by when the damping below it was last built (`UNFROZEN`:
+    /// none): the row binds for the damping of damped level k when this is ≤ k (see
+    /// `build_damping_level`). Kept from solve to solve, updated when a damped level is
+    /// certified.
+    bind_at: Vec<u16>,
+    /// Whether a row, when it binds, shapes the damping below ([`Hqp::set_shapes_damping`]).
+    shapes: Vec<bool>,
+    /// End of level k's room in the damping region.
+    dend: Vec<usize>,
     // Active set.
     state: Vec<RowState>,
-    frozen: Vec<bool>,
+    /// The objective (stage) that froze each row in this solve, `UNFROZEN` if none: a frozen row
+    /// keeps its value for every lower objective and is no removal candidate there.
+    frozen_by: Vec<u16>,
     /// Removals of each row for objective `removal_stage` in the current solve (anti-cycling).
     removals: Vec<u8>,
     removal_stage: Vec<u16>,
-    /// Solves for which a row whose removal was undone is not offered to a damped objective
-    /// again (counts down by one per solve).
-    hold: Vec<u8>,
+    /// The value a row is held at: its bound (or 0 for a damping row) until its level is
+    /// certified, then, for rows that did not reach it, the achieved value.
     target: Vec<f64>,
     row_norm: Vec<f64>,
     warm_valid: bool,
     /// Damping per level set by [`Hqp::set_damping`] (`None`: the default).
     damping: Vec<Option<f64>>,
     // Decomposition. Active rows are packed by level into slots; `h` holds them in Y
-    // coordinates, column-major (stride `cap.rows`). Y = H_0 H_1 … is kept as the Householder
+    // coordinates, column-major (stride `rs`). Y = H_0 H_1 … is kept as the Householder
     // vectors `rv` (vector c acts on columns c..n). Per level: rank rows first, then the
     // dependent rows, whose entries in the level's columns hold the left reflectors W_k.
+    /// Slot stride of `h` (room for every problem row and every damping row).
+    rs: usize,
+    /// Row index of each slot.
     arow: Vec<usize>,
+    /// Slots of level k: `lstart[k]..lstart[k + 1]`.
     lstart: Vec<usize>,
     block: Vec<bool>,
     /// First level in block form (p: none).
@@ -186,6 +217,9 @@ pub struct Hqp {
     /// identity posture, common weight w): its block is the remaining basis itself, times w,
     /// so it needs no factorisation (L = w I, W built from that basis).
     ortho: Option<f64>,
+    /// This solve's last level is such an identity level (weight w) and the fast path is on:
+    /// its damping is then `η²‖x‖²` handled in closed form, without damping rows.
+    ident_last: Option<f64>,
     /// Scratch flags (one per variable).
     seen: Vec<bool>,
     /// Whether an identity last level skips its factorisation (tests compare both ways).
@@ -193,20 +227,34 @@ pub struct Hqp {
     rank: Vec<usize>,
     coff: Vec<usize>,
     h: Vec<f64>,
+    /// Left reflector of column c (W): its first entry (the rest lives in `h`) and β.
     wv0: Vec<f64>,
     wbeta: Vec<f64>,
+    /// Right reflectors in use (the columns of Y built so far).
     nref: usize,
     rv: Vec<f64>,
     rbeta: Vec<f64>,
     /// Largest |multiplier|·‖row‖ of the last `multipliers` call.
     lmax: f64,
+    /// Rounding noise of the objective's gradient and, through the solves, of a multiplier
+    /// (times its row's norm) in the last `multipliers` call.
+    gnoise: f64,
+    lnoise: f64,
+    /// Of the last `multipliers` call's gradient, the part the rows above take up (relative),
+    /// and per level its value when the level was certified (see [`Hqp::pressure`]).
+    last_pressure: f64,
+    pressure: Vec<f64>,
     /// Relative size of pivot c: its tail norm over its row's norm (≥ `rank_tol`).
     prel: Vec<f64>,
+    /// Basis of the remaining freedom of a block level (f columns of length n).
     zbuf: Vec<f64>,
+    /// Squared tail norms of the pivot candidates (downdated) and their values when last
+    /// computed exactly.
     nrm: Vec<f64>,
     nrm0: Vec<f64>,
+    /// Scratch of `reflect_rows` (one entry per slot).
     wk: Vec<f64>,
-    sq: Vec<f64>,
+    /// The saved left-reflector vectors of a level while `restore_w` undoes them.
     wsave: Vec<f64>,
     /// Per row: column of its only non-zero coefficient (`NONE` if several), valid when
     /// `unit_gen` equals `generation` (one count per solve).
@@ -217,6 +265,23 @@ pub struct Hqp {
     always_decompose: bool,
     updates: usize,
     pending: Pending,
+    // The search.
+    /// Levels below `stage` are certified (their objective optimal and fixed).
+    stage: usize,
+    /// x equals the primal of the current active set (Y y, trailing block 0).
+    x_full: bool,
+    /// Stage during which the active set last changed (the stages certified before it are
+    /// checked again at the end).
+    last_change_stage: usize,
+    /// Bland's rule in effect (see [`BLAND_AFTER_STILL`]).
+    bland: bool,
+    /// Active-set changes since x last moved.
+    still: usize,
+    /// The current stage steps towards the primal of its own levels only (see `solve`);
+    /// otherwise towards the primal of every level.
+    restricted: bool,
+    /// Level costs (violations and damping rows, squared) when each level was certified.
+    cert_cost: Vec<f64>,
     // Vectors.
     x: Vec<f64>,
     xp: Vec<f64>,
@@ -226,19 +291,19 @@ pub struct Hqp {
     mu: Vec<f64>,
     g: Vec<f64>,
     tmp: Vec<f64>,
+    /// Multipliers (by slot) of the last `multipliers` call.
     lam: Vec<f64>,
+    /// Residuals of the objective level's slots of the last `multipliers` call.
     res: Vec<f64>,
+    /// Targets of a level's slots, transformed by its W (primal scratch).
     ev: Vec<f64>,
     // Results.
     iterations: usize,
     changes: usize,
     decompositions: usize,
     status: SolveStatus,
-    last_removed: Option<(usize, RowState)>,
-    /// Removals undone in the last solve (see `solve`).
-    reverts: usize,
-    /// Rows that reached the removal cap in the last solve.
-    capped: usize,
+    /// Times the last solve went back to a stage refused by the final check.
+    restarts: usize,
 }
 
 impl Hqp {
@@ -250,7 +315,9 @@ impl Hqp {
         if cap.vars == 0 || cap.levels == 0 || cap.rows == 0 {
             return Err(SetupError::EmptyCapacity);
         }
-        let (nv, nr, nl) = (cap.vars, cap.rows, cap.levels);
+        // Damping rows: at most one per equality row of a damped level.
+        let (nv, nl) = (cap.vars, cap.levels);
+        let nr = 2 * cap.rows;
         Ok(Self {
             cap,
             settings,
@@ -260,20 +327,27 @@ impl Hqp {
             a: vec![0.0; nr * nv],
             lo: vec![0.0; nr],
             hi: vec![0.0; nr],
+            drow0: cap.rows,
+            dstart: vec![0; nl],
+            dlen: vec![0; nl],
+            bind_at: vec![UNFROZEN; nr],
+            shapes: vec![true; nr],
+            dend: vec![0; nl],
             state: vec![RowState::Inactive; nr],
-            frozen: vec![false; nr],
+            frozen_by: vec![UNFROZEN; nr],
             removals: vec![0; nr],
             removal_stage: vec![u16::MAX; nr],
-            hold: vec![0; nr],
             target: vec![0.0; nr],
             row_norm: vec![0.0; nr],
             warm_valid: false,
             damping: vec![None; nl],
+            rs: nr,
             arow: vec![0; nr],
             lstart: vec![0; nl + 1],
             block: vec![false; nl],
             first_block: 0,
             ortho: None,
+            ident_last: None,
             seen: vec![false; nv],
             identity_fast_path: true,
             rank: vec![0; nl],
@@ -286,11 +360,14 @@ impl Hqp {
             rbeta: vec![0.0; nv],
             prel: vec![1.0; nv],
             lmax: 0.0,
+            gnoise: 0.0,
+            lnoise: 0.0,
+            last_pressure: 0.0,
+            pressure: vec![0.0; nl],
             zbuf: vec![0.0; nv * nv],
             nrm: vec![0.0; nr],
             nrm0: vec![0.0; nr],
             wk: vec![0.0; nr],
-            sq: vec![0.0; nv * nv],
             wsave: vec![0.0; nr * nv],
             unit: vec![NONE; nr],
             unit_gen: vec![0; nr],
@@ -298,6 +375,13 @@ impl Hqp {
             always_decompose: false,
             updates: 0,
             pending: Pending::Nothing,
+            stage: 0,
+            x_full: false,
+            last_change_stage: 0,
+            bland: false,
+            still: 0,
+            restricted: false,
+            cert_cost: vec![0.0; nl],
             x: vec![0.0; nv],
             xp: vec![0.0; nv],
             y: vec![0.0; nv],
@@ -313,9 +397,7 @@ impl Hqp {
             changes: 0,
             decompositions: 0,
             status: SolveStatus::Optimal,
-            last_removed: None,
-            reverts: 0,
-            capped: 0,
+            restarts: 0,
         })
     }
 
@@ -392,12 +474,37 @@ impl Hqp {
     /// Forget the active set: the next solve starts cold (equalities only).
     pub fn reset_active_set(&mut self) {
         self.warm_valid = false;
-        self.hold.fill(0);
     }
 
     /// The solution of the last solve.
     pub fn x(&self) -> &[f64] {
         &self.x[..self.n]
+    }
+
+    /// How hard level k presses against the levels above in the last solve, 0 to 1: at its
+    /// optimum, the gradient of its cost that the active rows above take up, against that and
+    /// the part its damping takes up (`a / (a + d)`). 0 for a level that is met, moves freely,
+    /// or is held only by its damping; near 1 for one held back by a collision row, a joint
+    /// limit, the velocity limits or a higher task; 1 for an unmet level that neither takes
+    /// up (a zero Jacobian). A function of the level and the levels above only.
+    pub fn pressure(&self, k: usize) -> f64 {
+        self.pressure.get(k).copied().unwrap_or(0.0)
+    }
+
+    /// Whether row j, when it binds, takes its direction out of the damping of the damped
+    /// levels below it (default: yes). Meant for geometric constraints — a joint at its position
+    /// limit, a collision contact — whose direction the levels above own. A rate bound, such as
+    /// a joint velocity limit, should not: a damped level that reaches it means its damping was
+    /// too weak there, and projecting it out would let it stay at the limit (bang-bang).
+    pub fn set_shapes_damping(&mut self, j: usize, yes: bool) {
+        self.shapes[j] = yes;
+    }
+
+    /// Whether row j bound for the damping of level k in the last solve (see
+    /// [`Hqp::set_damping`]): j is a row of a level above k and an equality, or an active row
+    /// an objective at or above level k needed (non-zero multiplier).
+    pub fn binds_for(&self, j: usize, k: usize) -> bool {
+        j < self.level_start[k] && (self.lo[j] == self.hi[j] || self.bind_at[j] <= k as u16)
     }
 
     /// Active-set state of row `j` after the last solve.
@@ -425,17 +532,16 @@ impl Hqp {
         self.updates
     }
 
-    /// Removals the last solve undid because the step drove the removed row out of its
-    /// interval (see [`Hqp::solve`]; a damped level's multipliers can point that way).
-    pub fn reverts(&self) -> usize {
-        self.reverts
+    /// Times the last solve went back to a stage whose certificate the final check refused
+    /// (see [`Hqp::solve`]); 0 in a search that never needed it.
+    pub fn restarts(&self) -> usize {
+        self.restarts
     }
 
-    /// Rows the last solve removed as often as the anti-cycling cap allows (3 times) for one
-    /// objective, after which they
-    /// stay: the bound at work, each one a search that went round in a circle.
-    pub fn capped(&self) -> usize {
-        self.capped
+    /// Whether the last solve switched to Bland's rule (a row removed twice for one objective:
+    /// a degenerate search that could have cycled).
+    pub fn used_bland_rule(&self) -> bool {
+        self.bland
     }
 
     /// Decompose afresh after every active-set change instead of updating (tests compare the
@@ -459,10 +565,18 @@ impl Hqp {
 
     /// Damp level `k` with factor `eta` ≥ 0 (0: exact), overriding
     /// [`Settings::last_level_damping`] for that level until [`Hqp::clear_damping`]. The
-    /// level's own coordinates then solve `min ‖L z − b‖² + η²‖z‖²` (damped least squares in
-    /// the level's part of the freedom; higher levels are never affected). Meant for equality
-    /// levels (tasks, posture); a damped level's rows keep their targets when it is certified.
-    /// A negative or non-finite `eta` counts as 0.
+    /// level's objective becomes `‖v_k(x)‖² + η²‖Vᵀx‖²`, V an orthonormal basis of the span of
+    /// its equality rows projected onto the null space of the rows above that bind (B: the
+    /// equalities of the levels above, and the active rows an objective at or above level k
+    /// needs — those with a non-zero multiplier): damped least squares in the freedom the
+    /// levels above leave the level, which bounds its motion near kinematic singularities and
+    /// near algorithmic ones (a task pressed against a higher row) alike. The objective depends
+    /// on the levels above only (through their rows and B, a property of their optimum and of
+    /// this level's), never on a level below, so higher levels are never affected and level k's
+    /// optimum does not depend on the levels below it. The solver adds the rows `η Vᵀx = 0` to
+    /// the level, and rebuilds them when level k is certified with another B (at most 3 times
+    /// per solve); for an identity last level (the posture) `V = I` and the term is `η²‖x‖²`,
+    /// handled in closed form. A negative or non-finite `eta` counts as 0.
     pub fn set_damping(&mut self, k: usize, eta: f64) {
         if k < self.damping.len() {
             self.damping[k] = Some(if eta.is_finite() && eta > 0.0 { eta } else { 0.0 });
@@ -517,12 +631,25 @@ impl Hqp {
     /// Solve the current problem, warm-started from the last active set when the shape is
     /// unchanged.
     ///
+    /// The search runs stage by stage (stage k: level k's objective; stage p: the minimum
+    /// norm). In stage k the point moves towards the primal of levels ≤ k completed by the
+    /// current point's own coordinates in the remaining freedom (the smallest change that
+    /// reaches it), so the levels below k never steer a step of stage k; inactive rows of
+    /// levels ≤ k block the step, rows of lower levels are taken up when their stage starts.
+    /// At the end of the step the multipliers of objective k decide: the most wrong-signed
+    /// active inequality (not frozen by a higher objective) leaves, or the stage is certified
+    /// (rows with a non-zero multiplier frozen, the level's unmet rows held at their values).
+    /// A row removed twice for one objective switches the solve to Bland's rule. When the last
+    /// stage is certified, every stage certified before the last active-set change is checked
+    /// again (its multipliers' signs and its cost): a refused stage is searched again, and
+    /// after three refusals the status is [`SolveStatus::Suboptimal`].
+    ///
     /// # Returns
     /// The status; x, the active set and the ranks are read with the accessors.
     ///
     /// # Performance
-    /// No allocation. This version re-decomposes after each active-set change:
-    /// O(Σ m_k n²) per iteration.
+    /// No allocation. One decomposition at the start; each active-set change an update that
+    /// refactors only from the changed pivot step on (O(n (n + m)) to O(m n²)).
     pub fn solve(&mut self) -> SolveStatus {
         let n = self.n;
         let rows = self.level_start[self.p];
@@ -531,9 +658,10 @@ impl Hqp {
         self.generation += 1;
         self.decompositions = 0;
         self.updates = 0;
-        self.last_removed = None;
-        self.reverts = 0;
-        self.capped = 0;
+        self.restarts = 0;
+        self.bland = false;
+        self.still = 0;
+        self.pressure.fill(0.0);
         // Validate the input.
         let s = self.cap.vars;
         let mut ok = true;
@@ -559,15 +687,17 @@ impl Hqp {
             self.status = SolveStatus::InvalidInput;
             return self.status;
         }
+        self.ident_last =
+            if self.identity_fast_path { self.identity_level(self.p - 1) } else { None };
+        if !self.warm_valid {
+            self.bind_at[..rows].fill(UNFROZEN);
+        }
+        self.build_damping_rows();
         // Initial active set.
         for j in 0..rows {
-            self.frozen[j] = false;
+            self.frozen_by[j] = UNFROZEN;
             self.removals[j] = 0;
             self.removal_stage[j] = u16::MAX;
-            if !self.warm_valid {
-                self.hold[j] = 0;
-            }
-            self.hold[j] = self.hold[j].saturating_sub(1);
             if self.lo[j] == self.hi[j] {
                 self.state[j] = RowState::Equality;
                 self.target[j] = self.lo[j];
@@ -581,28 +711,28 @@ impl Hqp {
                 }
             }
         }
+        self.stage = 0;
         self.decompose();
         self.primal();
         self.pending = Pending::Nothing;
         self.x[..n].copy_from_slice(&self.xp[..n]);
+        self.x_full = true;
         // Rows violated at the start point enter at once (then every inactive row is satisfied).
-        for j in 0..rows {
-            if self.state[j] == RowState::Inactive {
-                let v = self.dot_row(j, &self.x);
-                if v < self.lo[j] - self.tol_bound(j, self.lo[j]) {
-                    self.activate(j, RowState::Lower);
-                } else if v > self.hi[j] + self.tol_bound(j, self.hi[j]) {
-                    self.activate(j, RowState::Upper);
-                }
-            }
-        }
+        self.activate_violated(0, self.p);
+        self.last_change_stage = 0;
         let mut stage = 0usize;
+        let mut rebinds = 0usize;
+        self.restricted = false;
         self.status = SolveStatus::MaxIterations;
-        while self.iterations < self.settings.max_iterations {
+        'search: while self.iterations < self.settings.max_iterations {
             self.iterations += 1;
+            self.stage = stage;
             match std::mem::replace(&mut self.pending, Pending::Nothing) {
                 Pending::Nothing => {}
-                Pending::Primal => self.primal(),
+                Pending::Primal => {
+                    self.primal();
+                    self.x_full = false;
+                }
                 Pending::One(j, added) => {
                     if !self.always_decompose && self.update(j, added) {
                         self.updates += 1;
@@ -610,96 +740,464 @@ impl Hqp {
                         self.decompose();
                     }
                     self.primal();
+                    self.x_full = false;
                 }
                 Pending::Many => {
                     self.decompose();
                     self.primal();
+                    self.x_full = false;
                 }
             }
-            for i in 0..n {
-                self.dir[i] = self.xp[i] - self.x[i];
-            }
-            if let Some((j, side)) = self.last_removed
-                && self.state[j] == RowState::Inactive
-                && self.leaves_interval(j, side)
-            {
-                // The row just removed (its multiplier said the objective gains by moving it
-                // into its interval) is driven out of it by the step instead: the sign came
-                // from an objective the step does not follow, a damped level's (its damping
-                // pulls the freed coordinate towards zero, across the bound). Undo the removal
-                // and keep the row for the rest of this solve rather than cycle.
-                self.activate(j, side);
-                self.frozen[j] = true;
-                self.last_removed = None;
-                self.reverts += 1;
-                // The next solves (warm-started from nearly the same problem) would undo the
-                // same removal again: not offered to a damped objective for a few of them.
-                self.hold[j] = HOLD_SOLVES + 1;
-                continue;
-            }
-            if let Some((j, side, tau)) = self.blocking_row() {
+            while stage <= self.p {
+                self.stage = stage;
+                if self.restricted || stage == self.p {
+                    self.stage_target(stage);
+                } else {
+                    self.full_target();
+                }
                 for i in 0..n {
-                    self.x[i] += tau * self.dir[i];
+                    self.dir[i] = self.xp[i] - self.x[i];
                 }
-                self.activate(j, side);
-                if tau > 0.0 {
-                    self.last_removed = None;
-                }
-                continue;
-            }
-            self.x[..n].copy_from_slice(&self.xp[..n]);
-            let mut removed = false;
-            let first = stage;
-            for k in first..=self.p {
-                let scale = self.multipliers(k);
-                if let Some(j) = self.most_wrong(k, scale) {
-                    // A row whose value went through its whole interval is violated on the
-                    // other side: it changes side instead of leaving the active set.
-                    let v = self.dot_row(j, &self.x);
-                    let before = self.state[j];
-                    self.state[j] = match self.state[j] {
-                        RowState::Upper if v < self.lo[j] - self.tol_bound(j, self.lo[j]) => {
-                            RowState::Lower
-                        }
-                        RowState::Lower if v > self.hi[j] + self.tol_bound(j, self.hi[j]) => {
-                            RowState::Upper
-                        }
-                        _ => RowState::Inactive,
-                    };
-                    if self.state[j] != RowState::Inactive {
-                        self.target[j] =
-                            if self.state[j] == RowState::Lower { self.lo[j] } else { self.hi[j] };
-                        self.pending = self.pending.then(Pending::Primal);
+                let reach = if self.restricted { stage } else { self.p };
+                if let Some((j, side, tau)) = self.blocking_row(stage, reach) {
+                    if !self.restricted
+                        && self.state[j] == RowState::Inactive
+                        && self.removal_stage[j] == stage as u16
+                        && tau <= 1e-12
+                    {
+                        // A row just removed for this objective is pushed back out by the
+                        // levels below: from here on this stage steps for its own objective.
+                        self.restricted = true;
+                        continue;
+                    }
+                    for i in 0..n {
+                        self.x[i] += tau * self.dir[i];
+                    }
+                    self.x_full = false;
+                    if tau > 0.0 {
+                        self.still = 0;
                     } else {
+                        self.note_still();
+                    }
+                    if side == RowState::Inactive {
+                        self.state[j] = RowState::Inactive;
                         self.pending = self.pending.then(Pending::One(j, false));
+                        self.changes += 1;
+                    } else if self.state[j] != RowState::Inactive {
+                        // An active row beyond its other bound: it changes side.
+                        self.state[j] = side;
+                        self.target[j] =
+                            if side == RowState::Lower { self.lo[j] } else { self.hi[j] };
+                        self.pending = self.pending.then(Pending::Primal);
+                        self.changes += 1;
+                    } else {
+                        self.activate(j, side);
                     }
-                    self.last_removed = Some((j, before));
-                    if self.removal_stage[j] != k as u16 {
-                        (self.removal_stage[j], self.removals[j]) = (k as u16, 0);
+                    self.last_change_stage = stage;
+                    continue 'search;
+                }
+                if self.dir[..n].iter().any(|d| *d != 0.0) {
+                    self.still = 0;
+                }
+                self.x[..n].copy_from_slice(&self.xp[..n]);
+                if stage == self.p || !self.restricted {
+                    self.x_full = true;
+                }
+                // With an identity last level certified, its frozen rows pin every direction:
+                // the minimum norm has nothing left to choose.
+                if !(stage == self.p && self.ident_last.is_some()) {
+                    let scale = self.multipliers(stage, false);
+                    if let Some(j) = self.most_wrong(stage, scale) {
+                        self.remove(j, stage);
+                        self.last_change_stage = stage;
+                        continue 'search;
                     }
-                    self.removals[j] = self.removals[j].saturating_add(1);
-                    if self.removals[j] == MAX_REMOVALS {
-                        self.capped += 1;
-                        if k < self.p && self.damping_of(k) > 0.0 {
-                            // A damped objective circled through this row: the next solves
-                            // would circle the same way.
-                            self.hold[j] = HOLD_SOLVES + 1;
-                        }
+                    self.freeze(stage, scale);
+                    if stage < self.p && rebinds < 3 && self.rebind(stage) {
+                        // Its damping changed with the rows that bind: search the stage again.
+                        rebinds += 1;
+                        self.unfreeze_from(stage);
+                        self.pending = self.pending.then(Pending::Many);
+                        continue 'search;
                     }
-                    self.changes += 1;
-                    removed = true;
+                }
+                if stage < self.p {
+                    self.cert_cost[stage] = self.level_cost(stage);
+                }
+                stage += 1;
+                rebinds = 0;
+                self.restricted = false;
+                if stage < self.p && self.activate_violated(stage, stage + 1) {
+                    self.last_change_stage = stage;
+                    continue 'search;
+                }
+            }
+            // Every stage certified: check again those certified before the last change.
+            match self.recheck() {
+                None => {
+                    self.status = SolveStatus::Optimal;
                     break;
                 }
-                self.freeze(k, scale);
-                stage = k + 1;
-            }
-            if !removed {
-                self.status = SolveStatus::Optimal;
-                break;
+                Some(_) if self.restarts >= MAX_RESTARTS => {
+                    self.status = SolveStatus::Suboptimal;
+                    break;
+                }
+                Some(t) => {
+                    self.restarts += 1;
+                    self.restricted = false;
+                    self.unfreeze_from(t);
+                    stage = t;
+                    self.last_change_stage = t;
+                    self.pending = self.pending.then(Pending::Primal);
+                }
             }
         }
+        self.stage = self.p + 1;
         self.warm_valid = true;
         self.status
+    }
+
+    /// The common weight w when level k's rows are `w·x_i = e_i` equalities, one for every
+    /// variable.
+    fn identity_level(&mut self, k: usize) -> Option<f64> {
+        let (n, s) = (self.n, self.cap.vars);
+        let (r0, r1) = (self.level_start[k], self.level_start[k + 1]);
+        if r1 - r0 != n {
+            return None;
+        }
+        self.seen[..n].fill(false);
+        let mut w = None;
+        for j in r0..r1 {
+            if self.lo[j] != self.hi[j] {
+                return None;
+            }
+            let u = self.unit_of(j);
+            if u == NONE || self.seen[u as usize] {
+                return None;
+            }
+            self.seen[u as usize] = true;
+            let v = self.a[j * s + u as usize];
+            match w {
+                None => w = Some(v),
+                Some(x) if x == v => {}
+                Some(_) => return None,
+            }
+        }
+        w
+    }
+
+    /// The damping rows of every damped level (see [`Self::build_damping_level`]); each level
+    /// has room for one per equality row. An identity last level with the fast path needs none
+    /// (its damping is closed-form).
+    fn build_damping_rows(&mut self) {
+        let mut next = 0usize;
+        for k in 0..self.p {
+            self.dstart[k] = next;
+            self.dlen[k] = 0;
+            self.dend[k] = next;
+            let eta = self.damping_of(k);
+            if eta <= 0.0 || (k + 1 == self.p && self.ident_last.is_some()) {
+                continue;
+            }
+            let eq = self.level_rows(k).filter(|&j| self.lo[j] == self.hi[j]).count();
+            next += eq.min(self.cap.rows - next);
+            self.dend[k] = next;
+            self.build_damping_level(k, next);
+        }
+    }
+
+    /// Level k's damping rows `η v_i`: v_i an orthonormal basis (modified Gram–Schmidt, twice)
+    /// of the level's equality rows projected onto the null space of the rows of the levels
+    /// above that bind (`binds`: equalities, and active rows that an objective at or above
+    /// level k needs), so that the level's least squares is damped in its own coordinates — the
+    /// freedom the levels above leave it, kinematic and algorithmic singularities alike. Rows
+    /// that add less than `rank_tol` are dependent and add none. `end`: the end of the level's
+    /// room in the damping region.
+    fn build_damping_level(&mut self, k: usize, end: usize) {
+        let (n, s) = (self.n, self.cap.vars);
+        let eta = self.damping_of(k);
+        // Q: an orthonormal basis of the binding rows above (in `zbuf`); the last level is
+        // damped in its rows' span (nothing below it could be affected; for a full-rank level,
+        // such as a posture, that is η²‖x‖²).
+        let mut nq = 0usize;
+        let above = if k + 1 == self.p { 0 } else { self.level_start[k] };
+        for j in 0..above {
+            let binds = self.lo[j] == self.hi[j] || self.bind_at[j] <= k as u16;
+            if !binds || self.row_norm[j] == 0.0 || nq == n {
+                continue;
+            }
+            let inv = 1.0 / self.row_norm[j];
+            let (head, tail) = self.zbuf.split_at_mut(nq * s);
+            let v = &mut tail[..n];
+            for (vc, ac) in v.iter_mut().zip(&self.a[j * s..j * s + n]) {
+                *vc = ac * inv;
+            }
+            for _ in 0..2 {
+                for i in 0..nq {
+                    let u = &head[i * s..i * s + n];
+                    let f = dot(u, v);
+                    axpy(v, -f, u);
+                }
+            }
+            let nv = dot(v, v).sqrt();
+            if nv > self.settings.rank_tol {
+                v.iter_mut().for_each(|c| *c /= nv);
+                nq += 1;
+            }
+        }
+        let start = self.dstart[k];
+        let mut next = start;
+        for j in self.level_start[k]..self.level_start[k + 1] {
+            if self.lo[j] != self.hi[j] || self.row_norm[j] == 0.0 || next == end {
+                continue;
+            }
+            let d = self.drow0 + next;
+            let inv = 1.0 / self.row_norm[j];
+            let (head, tail) = self.a.split_at_mut(d * s);
+            let v = &mut tail[..n];
+            for (vc, ac) in v.iter_mut().zip(&head[j * s..j * s + n]) {
+                *vc = ac * inv;
+            }
+            for _ in 0..2 {
+                for i in 0..nq {
+                    let u = &self.zbuf[i * s..i * s + n];
+                    let f = dot(u, v);
+                    axpy(v, -f, u);
+                }
+                for i in start..next {
+                    let u = &head[(self.drow0 + i) * s..(self.drow0 + i) * s + n];
+                    let f = dot(u, v);
+                    axpy(v, -f, u);
+                }
+            }
+            let nv = dot(v, v).sqrt();
+            if !(nv > self.settings.rank_tol) {
+                continue;
+            }
+            v.iter_mut().for_each(|c| *c /= nv);
+            next += 1;
+        }
+        self.dlen[k] = next - start;
+        // Scale to η (the basis is used unscaled while it is built).
+        for i in start..next {
+            let d = self.drow0 + i;
+            for vc in &mut self.a[d * s..d * s + n] {
+                *vc *= eta;
+            }
+            self.lo[d] = 0.0;
+            self.hi[d] = 0.0;
+            self.state[d] = RowState::Equality;
+            self.target[d] = 0.0;
+            self.row_norm[d] = eta;
+            self.frozen_by[d] = UNFROZEN;
+        }
+    }
+
+    /// After certifying damped level k: the rows above that bind now (equalities, active rows
+    /// frozen by objectives ≤ k); if they differ from those its damping was built with, rebuild
+    /// it (returns true: the stage is searched again with the new objective).
+    fn rebind(&mut self, k: usize) -> bool {
+        if self.dend[k] == self.dstart[k] || k + 1 == self.p {
+            return false; // not damped by rows, or not projected
+        }
+        let mut changed = false;
+        for j in 0..self.level_start[k] {
+            let b = if self.state[j] != RowState::Inactive
+                && self.frozen_by[j] != UNFROZEN
+                && self.shapes[j]
+            {
+                self.frozen_by[j]
+            } else {
+                UNFROZEN
+            };
+            if b != self.bind_at[j] && (b <= k as u16 || self.bind_at[j] <= k as u16) {
+                changed = true;
+            }
+            self.bind_at[j] = b;
+        }
+        if changed {
+            self.build_damping_level(k, self.dend[k]);
+        }
+        changed
+    }
+
+    /// Level k's damping rows (indices into the rows).
+    fn damping_rows(&self, k: usize) -> std::ops::Range<usize> {
+        let d = self.drow0 + self.dstart[k];
+        d..d + self.dlen[k]
+    }
+
+    /// Inactive rows of levels k0..k1 violated at x enter on their violated side; returns
+    /// whether any did.
+    fn activate_violated(&mut self, k0: usize, k1: usize) -> bool {
+        let mut any = false;
+        for j in self.level_start[k0]..self.level_start[k1] {
+            if self.state[j] == RowState::Inactive {
+                let v = self.dot_row(j, &self.x);
+                if v < self.lo[j] - self.tol_bound(j, self.lo[j]) {
+                    self.activate(j, RowState::Lower);
+                    any = true;
+                } else if v > self.hi[j] + self.tol_bound(j, self.hi[j]) {
+                    self.activate(j, RowState::Upper);
+                    any = true;
+                }
+            }
+        }
+        any
+    }
+
+    /// Row j leaves the active set for objective `stage` (or changes side, when x is already
+    /// beyond its other bound).
+    fn remove(&mut self, j: usize, stage: usize) {
+        let v = self.dot_row(j, &self.x);
+        self.state[j] = match self.state[j] {
+            RowState::Upper if v < self.lo[j] - self.tol_bound(j, self.lo[j]) => RowState::Lower,
+            RowState::Lower if v > self.hi[j] + self.tol_bound(j, self.hi[j]) => RowState::Upper,
+            _ => RowState::Inactive,
+        };
+        if self.state[j] != RowState::Inactive {
+            self.target[j] = if self.state[j] == RowState::Lower { self.lo[j] } else { self.hi[j] };
+            self.pending = self.pending.then(Pending::Primal);
+        } else {
+            self.pending = self.pending.then(Pending::One(j, false));
+        }
+        if self.removal_stage[j] != stage as u16 {
+            (self.removal_stage[j], self.removals[j]) = (stage as u16, 0);
+        }
+        self.removals[j] = self.removals[j].saturating_add(1);
+        if self.removals[j] >= BLAND_REMOVALS {
+            self.bland = true;
+        }
+        self.note_still();
+        self.changes += 1;
+    }
+
+    /// An active-set change that did not move x (see [`BLAND_AFTER_STILL`]).
+    fn note_still(&mut self) {
+        self.still += 1;
+        if self.still >= BLAND_AFTER_STILL {
+            self.bland = true;
+        }
+    }
+
+    /// The point stage k steps to: the primal of levels ≤ k, completed in the remaining
+    /// freedom by x's own coordinates there (stage p: by zero, the minimum norm), into `xp`.
+    fn stage_target(&mut self, k: usize) {
+        let (n, s) = (self.n, self.cap.vars);
+        if self.x_full {
+            self.xp[..n].copy_from_slice(&self.x[..n]);
+            return;
+        }
+        let used = if k >= self.p { n } else { self.coff[k + 1] };
+        if used >= n {
+            self.xp[..n].copy_from_slice(&self.y[..n]);
+        } else {
+            self.xp[..n].copy_from_slice(&self.x[..n]);
+            apply_yt(&self.rv, &self.rbeta, self.nref, s, n, &mut self.xp[..n]);
+            self.xp[..used].copy_from_slice(&self.y[..used]);
+        }
+        apply_y(&self.rv, &self.rbeta, self.nref, s, n, &mut self.xp[..n]);
+    }
+
+    /// The primal of every level (trailing block 0) into `xp`.
+    fn full_target(&mut self) {
+        let (n, s) = (self.n, self.cap.vars);
+        if self.x_full {
+            self.xp[..n].copy_from_slice(&self.x[..n]);
+            return;
+        }
+        self.xp[..n].copy_from_slice(&self.y[..n]);
+        apply_y(&self.rv, &self.rbeta, self.nref, s, n, &mut self.xp[..n]);
+    }
+
+    /// Level k's cost at x: its rows' squared violations (active rows against their bounds)
+    /// and its damping rows' squared values.
+    fn level_cost(&self, k: usize) -> f64 {
+        let mut c = 0.0;
+        for j in self.level_rows(k) {
+            c += self.violation(j).powi(2);
+        }
+        for j in self.damping_rows(k) {
+            c += self.dot_row(j, &self.x).powi(2);
+        }
+        c
+    }
+
+    /// The final check, when the active set changed after stage 0 was certified: every stage
+    /// again, in order, with the final active set and freezes made afresh from its multipliers
+    /// (a change made for a lower objective can move a higher objective's multipliers off a row
+    /// it froze): each stage's cost must be what it was when certified, and no active inequality
+    /// not frozen by a higher objective may have a wrong-signed multiplier (against the original
+    /// targets). Returns the first stage that fails; the freezes of the stages before it are
+    /// then the fresh ones.
+    fn recheck(&mut self) -> Option<usize> {
+        if self.last_change_stage == 0 {
+            return None;
+        }
+        let n = self.n;
+        let xn = self.x[..n].iter().map(|v| v * v).sum::<f64>().sqrt();
+        for t in 0..self.lstart[self.p] {
+            self.frozen_by[self.arow[t]] = UNFROZEN;
+        }
+        for k in 0..=self.p {
+            if k == self.p && self.ident_last.is_some() {
+                break;
+            }
+            if k < self.p {
+                let cost = self.level_cost(k);
+                let (a, b) = (self.cert_cost[k].sqrt(), cost.sqrt());
+                let amax = self.level_rows(k).map(|j| self.row_norm[j]).fold(0.0, f64::max);
+                if (b - a).abs() > 1e-9 * (1.0 + a) + 1e-9 * (1.0 + xn) * amax.max(1.0) {
+                    return Some(k);
+                }
+            }
+            let scale = self.multipliers(k, true);
+            if self.most_wrong(k, scale).is_some() {
+                return Some(k);
+            }
+            self.freeze(k, scale);
+        }
+        None
+    }
+
+    /// Undo the certificates of stages t.. (their freezes and held values), to search them
+    /// again.
+    fn unfreeze_from(&mut self, t: usize) {
+        for sl in 0..self.lstart[self.p] {
+            let j = self.arow[sl];
+            if self.frozen_by[j] != UNFROZEN && usize::from(self.frozen_by[j]) >= t {
+                self.frozen_by[j] = UNFROZEN;
+            }
+            if self.level_of(j) >= t {
+                self.target[j] = self.original_target(j);
+            }
+        }
+    }
+
+    /// Level of row j (a problem row or a damping row).
+    fn level_of(&self, j: usize) -> usize {
+        if j >= self.drow0 {
+            let i = j - self.drow0;
+            (0..self.p)
+                .find(|&k| i >= self.dstart[k] && i < self.dstart[k] + self.dlen[k])
+                .unwrap_or(self.p)
+        } else {
+            self.level_start[1..=self.p].partition_point(|&e| e <= j)
+        }
+    }
+
+    /// The value an active row is held at before its level is certified.
+    fn original_target(&self, j: usize) -> f64 {
+        match self.state[j] {
+            RowState::Upper => self.hi[j],
+            _ => self.lo[j],
+        }
+    }
+
+    /// Whether row j may have a multiplier of any sign for objective k (an equality, or frozen
+    /// by a higher objective).
+    fn free_for(&self, j: usize, k: usize) -> bool {
+        self.frozen_by[j] != UNFROZEN && usize::from(self.frozen_by[j]) < k
     }
 
     /// Rebuild the decomposition and the primal of the current active set, as after a solve
@@ -721,27 +1219,22 @@ impl Hqp {
         self.changes += 1;
     }
 
-    /// Whether the full step x → x⁺ ends beyond the bound of `side` of row j (past its
-    /// tolerance band).
-    fn leaves_interval(&self, j: usize, side: RowState) -> bool {
-        let end = self.dot_row(j, &self.x) + self.dot_row(j, &self.dir);
-        match side {
-            RowState::Lower => end < self.lo[j] - self.tol_bound(j, self.lo[j]),
-            RowState::Upper => end > self.hi[j] + self.tol_bound(j, self.hi[j]),
-            _ => false,
-        }
-    }
-
-    /// First inactive row (smallest step, then smallest index) that the step x → x⁺ drives
-    /// onto a bound; `None` when the whole step is free.
-    fn blocking_row(&self) -> Option<(usize, RowState, f64)> {
+    /// The first event of the step x → x⁺ of stage k: an inactive row of levels ≤ k (stage p:
+    /// of every level) driven onto a bound (it enters on that side), or an active inequality
+    /// row of level k itself leaving its violated side for its interval (it leaves the active
+    /// set there: side `Inactive`; one already inside at x leaves at step 0), so that the
+    /// active set models level k's cost exactly all along the step. The smallest step wins,
+    /// then (Bland's rule, or exact ties) the smallest index; `None` when the whole step is
+    /// free.
+    fn blocking_row(&self, k: usize, reach: usize) -> Option<(usize, RowState, f64)> {
         let n = self.n;
         let dnorm = self.dir[..n].iter().map(|v| v * v).sum::<f64>().sqrt();
         if dnorm == 0.0 {
             return None;
         }
+        let last = self.level_start[(reach + 1).min(self.p)];
         let mut best: Option<(usize, RowState, f64)> = None;
-        for j in 0..self.level_start[self.p] {
+        for j in 0..last {
             if self.state[j] != RowState::Inactive {
                 continue;
             }
@@ -769,14 +1262,66 @@ impl Hqp {
                 continue;
             }
             let tau = ((bound - v) / delta).clamp(0.0, 1.0);
-            if self.last_removed.is_some_and(|(r, _)| r == j) && tau <= 1e-12 {
-                continue; // anti-cycling: no immediate re-adding of a just-removed row
-            }
-            if best.is_none_or(|(_, _, t)| tau < t) {
-                best = Some((j, side, tau));
+            self.take_if_first(&mut best, (j, side, tau));
+        }
+        // Rows of the levels not yet certified (only level k's when the step is k's own).
+        let release_end = self.level_start[(reach + 1).min(self.p)];
+        if k < self.p {
+            for j in self.level_start[k]..release_end {
+                let (lower, bound) = match self.state[j] {
+                    RowState::Lower => (true, self.lo[j]),
+                    RowState::Upper => (false, self.hi[j]),
+                    _ => continue,
+                };
+                let tol = self.tol_bound(j, bound);
+                let v = self.dot_row(j, &self.x);
+                // Signed distance into the interval (> 0 inside, < 0 violated).
+                let depth = if lower { v - bound } else { bound - v };
+                if depth > tol {
+                    // Already inside: it leaves now (or, beyond its other bound, changes side).
+                    let other = if lower { self.hi[j] } else { self.lo[j] };
+                    let beyond = if lower {
+                        v > other + self.tol_bound(j, other)
+                    } else {
+                        v < other - self.tol_bound(j, other)
+                    };
+                    let side = match (beyond, lower) {
+                        (false, _) => RowState::Inactive,
+                        (true, true) => RowState::Upper,
+                        (true, false) => RowState::Lower,
+                    };
+                    self.take_if_first(&mut best, (j, side, 0.0));
+                    continue;
+                }
+                if depth >= -tol {
+                    continue; // at its bound: the multiplier test decides
+                }
+                let delta = self.dot_row(j, &self.dir);
+                let gain = if lower { delta } else { -delta };
+                if gain > 0.0 && depth + gain > tol {
+                    let tau = (-depth / gain).clamp(0.0, 1.0);
+                    self.take_if_first(&mut best, (j, RowState::Inactive, tau));
+                }
             }
         }
         best
+    }
+
+    /// Keep `cand` as the step's first event if it comes before `best` (Bland: by a clear
+    /// margin, otherwise the lower index stays).
+    fn take_if_first(
+        &self,
+        best: &mut Option<(usize, RowState, f64)>,
+        cand: (usize, RowState, f64),
+    ) {
+        let better = match *best {
+            None => true,
+            Some((_, _, t)) if self.bland => cand.2 < t - 1e-12,
+            Some((bj, _, t)) => cand.2 < t || (cand.2 == t && cand.0 < bj),
+        };
+        if better {
+            *best = Some(cand);
+        }
     }
 
     /// Rebuild the hierarchical decomposition of the active rows.
@@ -789,7 +1334,7 @@ impl Hqp {
     /// O(f·Σ(n − c) + m n f) for such a level instead of O(m·Σ(n − c)).
     fn decompose(&mut self) {
         self.decompositions += 1;
-        let (n, s, rs) = (self.n, self.cap.vars, self.cap.rows);
+        let (n, s, rs) = (self.n, self.cap.vars, self.rs);
         let mut na = 0usize;
         for k in 0..self.p {
             self.lstart[k] = na;
@@ -798,6 +1343,10 @@ impl Hqp {
                     self.arow[na] = j;
                     na += 1;
                 }
+            }
+            for j in self.damping_rows(k) {
+                self.arow[na] = j;
+                na += 1;
             }
         }
         self.lstart[self.p] = na;
@@ -827,7 +1376,7 @@ impl Hqp {
     /// The decomposition of levels k0.. from pivot step i0 of level k0 on, the rows of those
     /// levels (row form) being in the basis of the first `coff[k0] + i0` reflectors.
     fn factor_levels(&mut self, k0: usize, i0: usize) {
-        let (n, s, rs) = (self.n, self.cap.vars, self.cap.rows);
+        let (n, s, rs) = (self.n, self.cap.vars, self.rs);
         let rend = self.lstart[self.first_block];
         let mut col = self.coff[k0];
         for k in k0..self.p {
@@ -839,12 +1388,10 @@ impl Hqp {
             if k + 1 == self.p {
                 self.ortho = None;
             }
-            if block
-                && self.identity_fast_path
-                && k + 1 == self.p
+            if k + 1 == self.p
                 && m == n
                 && col < n
-                && let Some(w) = self.identity_weight(ls, le)
+                && let Some(w) = self.ident_last
             {
                 // Every remaining direction is taken, at weight w, with no factorisation.
                 self.ortho = Some(w);
@@ -983,33 +1530,10 @@ impl Hqp {
         self.unit[j]
     }
 
-    /// The common coefficient w when slots `ls..le` are the rows `w·x_i` for every variable
-    /// exactly once.
-    fn identity_weight(&mut self, ls: usize, le: usize) -> Option<f64> {
-        let (n, s) = (self.n, self.cap.vars);
-        self.seen[..n].fill(false);
-        let mut w = None;
-        for t in ls..le {
-            let j = self.arow[t];
-            let u = self.unit_of(j);
-            if u == NONE || self.seen[u as usize] {
-                return None;
-            }
-            self.seen[u as usize] = true;
-            let v = self.a[j * s + u as usize];
-            match w {
-                None => w = Some(v),
-                Some(x) if x == v => {}
-                Some(_) => return None,
-            }
-        }
-        w
-    }
-
     /// Dependent rows of level k: left Householder reflectors (last column first) clear their
     /// entries in the level's columns; each vector is kept in those entries (W_k).
     fn eliminate(&mut self, k: usize) {
-        let rs = self.cap.rows;
+        let rs = self.rs;
         let (ls, le, r, col) = (self.lstart[k], self.lstart[k + 1], self.rank[k], self.coff[k]);
         let cstart = if self.block[k] { col } else { 0 };
         let nt0 = ls + r;
@@ -1044,7 +1568,7 @@ impl Hqp {
     /// Undo W_k on level k's rows (the inverse of [`Self::eliminate`]): rank and dependent
     /// rows back to their state after the level's own Householder steps.
     fn restore_w(&mut self, k: usize) {
-        let rs = self.cap.rows;
+        let rs = self.rs;
         let (ls, le, r, col) = (self.lstart[k], self.lstart[k + 1], self.rank[k], self.coff[k]);
         let nt0 = ls + r;
         if r == 0 || nt0 == le {
@@ -1078,11 +1602,13 @@ impl Hqp {
     /// (row-form rows back in the basis of the first `coff[k] + i` reflectors, the reflectors
     /// of the later columns dropped), level k's W and its steps from i on are undone.
     fn rollback(&mut self, k: usize, i: usize) {
-        let (n, s, rs) = (self.n, self.cap.vars, self.cap.rows);
+        let (n, s, rs) = (self.n, self.cap.vars, self.rs);
         let rend = self.lstart[self.first_block];
         for l in (k..self.p).rev() {
-            if self.block[l] {
-                continue; // recomputed from Z (a block level restarts at its step 0)
+            if self.block[l] || (l + 1 == self.p && self.ortho.is_some()) {
+                // A block level restarts at its step 0 (recomputed from Z); an identity last
+                // level has no factors.
+                continue;
             }
             self.restore_w(l);
             let first = if l == k { self.coff[l] + i } else { self.coff[l] };
@@ -1098,7 +1624,7 @@ impl Hqp {
 
     /// Make room for a row at slot q (every later slot moves down by one).
     fn insert_slot(&mut self, k: usize, q: usize, j: usize) {
-        let (n, rs) = (self.n, self.cap.rows);
+        let (n, rs) = (self.n, self.rs);
         let na = self.lstart[self.p];
         for c in 0..n {
             self.h.copy_within(c * rs + q..c * rs + na, c * rs + q + 1);
@@ -1112,7 +1638,7 @@ impl Hqp {
 
     /// Remove slot q (every later slot moves up by one).
     fn delete_slot(&mut self, k: usize, q: usize) {
-        let (n, rs) = (self.n, self.cap.rows);
+        let (n, rs) = (self.n, self.rs);
         let na = self.lstart[self.p];
         for c in 0..n {
             self.h.copy_within(c * rs + q + 1..c * rs + na, c * rs + q);
@@ -1125,7 +1651,7 @@ impl Hqp {
 
     /// Row j in the basis of the first `count` reflectors, into slot q of `h` (row form).
     fn place_row(&mut self, j: usize, q: usize, count: usize) {
-        let (n, s, rs) = (self.n, self.cap.vars, self.cap.rows);
+        let (n, s, rs) = (self.n, self.cap.vars, self.rs);
         self.tmp[..n].copy_from_slice(&self.a[j * s..j * s + n]);
         apply_yt(&self.rv, &self.rbeta, count, s, n, &mut self.tmp[..n]);
         for c in 0..n {
@@ -1159,7 +1685,7 @@ impl Hqp {
             if dependent {
                 self.restore_w(k);
                 self.insert_slot(k, le, j);
-                let rs = self.cap.rows;
+                let rs = self.rs;
                 let c0 = if block { self.coff[k] } else { 0 };
                 for c in c0..n {
                     self.h[le + c * rs] = self.tmp[c];
@@ -1194,7 +1720,7 @@ impl Hqp {
 
     /// `v ← W_k v` on level k's slots (the dependent-row reflectors in creation order).
     fn apply_w(&self, k: usize, v: &mut [f64], transpose: bool) {
-        let rs = self.cap.rows;
+        let rs = self.rs;
         let (ls, le, r, c0) = (self.lstart[k], self.lstart[k + 1], self.rank[k], self.coff[k]);
         let nt0 = ls + r;
         let step = |i: usize, v: &mut [f64]| {
@@ -1222,7 +1748,7 @@ impl Hqp {
 
     /// x⁺ = Y y, y by forward substitution level by level (trailing block 0).
     fn primal(&mut self) {
-        let (n, s, rs) = (self.n, self.cap.vars, self.cap.rows);
+        let (n, s, rs) = (self.n, self.cap.vars, self.rs);
         self.y[..n].fill(0.0);
         for k in 0..self.p {
             let (ls, le, r, c0) = (self.lstart[k], self.lstart[k + 1], self.rank[k], self.coff[k]);
@@ -1242,7 +1768,9 @@ impl Hqp {
                     self.tmp[u] = self.target[j] - w * self.g[u];
                 }
                 apply_yt(&self.rv, &self.rbeta, self.nref, s, n, &mut self.tmp[..n]);
-                let eta = self.damping_of(k);
+                // Damped (η²‖x‖², closed form) until the level is certified; then its rows
+                // hold their achieved values and are solved exactly.
+                let eta = if self.stage < self.p { self.damping_of(k) } else { 0.0 };
                 let f = w / (w * w + eta * eta);
                 for c in c0..n {
                     self.y[c] = f * self.tmp[c];
@@ -1273,94 +1801,83 @@ impl Hqp {
                     axpy(&mut self.ev[ls..ls + r], -yc, &self.h[c * rs + ls..c * rs + ls + r]);
                 }
             }
-            let eta = self.damping_of(k);
-            if eta > 0.0 {
-                self.damped_solve(k, eta);
-            } else {
-                for i in 0..r {
-                    let mut acc = self.ev[ls + i];
-                    for c in c0..c0 + i {
-                        acc -= self.h[ls + i + c * rs] * self.y[c];
-                    }
-                    self.y[c0 + i] = acc / self.h[ls + i + (c0 + i) * rs];
+            for i in 0..r {
+                let mut acc = self.ev[ls + i];
+                for c in c0..c0 + i {
+                    acc -= self.h[ls + i + c * rs] * self.y[c];
                 }
+                self.y[c0 + i] = acc / self.h[ls + i + (c0 + i) * rs];
             }
         }
         self.xp[..n].copy_from_slice(&self.y[..n]);
         apply_y(&self.rv, &self.rbeta, self.nref, s, n, &mut self.xp[..n]);
     }
 
-    /// Level k's own coordinates by damped least squares: min ‖L z − b‖² + η²‖z‖², b in
-    /// `ev` (rank slots), by Givens rotations of `[L; ηI]` to a triangle.
-    fn damped_solve(&mut self, k: usize, eta: f64) {
-        let (s, rs) = (self.cap.vars, self.cap.rows);
-        let (ls, r, c0) = (self.lstart[k], self.rank[k], self.coff[k]);
-        // T = L (row-major r×r in `sq`), b in `mu`.
-        for i in 0..r {
-            for jj in 0..r {
-                self.sq[i * s + jj] = if jj <= i { self.h[ls + i + (c0 + jj) * rs] } else { 0.0 };
-            }
-            self.mu[i] = self.ev[ls + i];
-        }
-        for jj in (0..r).rev() {
-            // The damping row η e_jj, eliminated against rows jj, jj−1, …, 0.
-            self.tmp[..r].fill(0.0);
-            self.tmp[jj] = eta;
-            let mut rhs = 0.0;
-            for i in (0..=jj).rev() {
-                let (a, b) = (self.sq[i * s + i], self.tmp[i]);
-                if b == 0.0 {
-                    continue;
-                }
-                let hh = a.hypot(b);
-                let (cs, sn) = (a / hh, b / hh);
-                for q in 0..=i {
-                    let (u, w) = (self.sq[i * s + q], self.tmp[q]);
-                    self.sq[i * s + q] = cs * u + sn * w;
-                    self.tmp[q] = -sn * u + cs * w;
-                }
-                let u = self.mu[i];
-                self.mu[i] = cs * u + sn * rhs;
-                rhs = -sn * u + cs * rhs;
-            }
-        }
-        for i in 0..r {
-            let mut acc = self.mu[i];
-            for q in 0..i {
-                acc -= self.sq[i * s + q] * self.y[c0 + q];
-            }
-            self.y[c0 + i] = acc / self.sq[i * s + i];
-        }
-    }
-
     /// Multipliers of every active row of levels < k for objective k (k = p: the minimum
-    /// norm), into `lam` (by slot), and for k < p level k's residuals into `res`. Returns the
+    /// norm), into `lam` (by slot), and for k < p level k's residuals into `res` (against the
+    /// rows' bounds with `original`, else against the values they are held at). Returns the
     /// scale of the dual tolerances (gradient norm × noise amplification).
-    fn multipliers(&mut self, k: usize) -> f64 {
-        let (n, s, rs) = (self.n, self.cap.vars, self.cap.rows);
+    fn multipliers(&mut self, k: usize, original: bool) -> f64 {
+        let (n, s, rs) = (self.n, self.cap.vars, self.rs);
         self.rho[..n].fill(0.0);
         if k < self.p {
-            // ρ = Yᵀ A_kᵀ (A_k x − e_k), kept on the higher levels' columns.
+            // ρ = Yᵀ A_kᵀ (A_k x − e_k), kept on the higher levels' columns (damping rows are
+            // rows of the level: their residuals are η vᵀx). A residual within the rounding
+            // noise of a_j·x itself (which grows with ‖a_j‖‖x‖) counts as met: its multipliers
+            // would be noise, and freezing rows on them could pin directions the levels below
+            // need.
+            let xn = dot(&self.x[..n], &self.x[..n]).sqrt();
             let mut worst = f64::NEG_INFINITY;
+            let mut gnoise = 0.0;
+            let (mut own2, mut own_norm) = (0.0f64, 1.0f64);
+            self.g[..n].fill(0.0);
             for t in self.lstart[k]..self.lstart[k + 1] {
                 let j = self.arow[t];
+                let e = if original { self.original_target(j) } else { self.target[j] };
                 let row = &self.a[j * s..j * s + n];
-                let v = dot(row, &self.x[..n]) - self.target[j];
+                let v = dot(row, &self.x[..n]) - e;
                 self.res[t] = v;
                 axpy(&mut self.rho[..n], v, row);
-                worst = worst.max(v.abs() - self.tol_bound(j, self.target[j]));
+                if j >= self.drow0 {
+                    axpy(&mut self.g[..n], v, row); // the damping's part
+                } else {
+                    own2 += v * v;
+                    own_norm = own_norm.max(self.row_norm[j]);
+                }
+                let noise = 64.0 * f64::EPSILON * (self.row_norm[j] * xn + e.abs());
+                gnoise += self.row_norm[j] * noise;
+                worst = worst.max(v.abs() - self.tol_bound(j, e).max(noise));
             }
-            if worst <= 0.0 {
+            self.gnoise = gnoise;
+            // An identity last level's damping: the gradient of η²‖x‖² too.
+            let eta =
+                if k + 1 == self.p && self.ident_last.is_some() { self.damping_of(k) } else { 0.0 };
+            if worst <= 0.0 && eta == 0.0 {
                 // Level k is met within tolerance: no gradient, every multiplier 0.
                 self.lam[..self.lstart[k]].fill(0.0);
                 self.lmax = 0.0;
+                self.lnoise = 0.0;
+                self.last_pressure = 0.0;
                 return 1.0;
             }
+            if eta > 0.0 {
+                axpy(&mut self.rho[..n], eta * eta, &self.x[..n]);
+            }
+            let damping = dot(&self.g[..n], &self.g[..n]).sqrt();
             apply_yt(&self.rv, &self.rbeta, self.nref, s, n, &mut self.rho[..n]);
             self.rho[self.coff[k]..n].fill(0.0);
+            let above = dot(&self.rho[..n], &self.rho[..n]).sqrt();
+            // A level whose residual neither the rows above nor its damping take up (a zero
+            // Jacobian, a target along directions it cannot move in) is held all the same.
+            self.last_pressure = if above + damping > 1e-6 * own2.sqrt() * own_norm {
+                above / (above + damping)
+            } else {
+                1.0
+            };
         } else {
             let used = self.coff[self.p];
             self.rho[..used].copy_from_slice(&self.y[..used]);
+            self.gnoise = 64.0 * f64::EPSILON * dot(&self.y[..used], &self.y[..used]).sqrt();
         }
         // The tolerances scale with the gradient and with the amplification of rounding
         // noise by the triangular solves: 1 / the smallest relative pivot (a pivot's tail
@@ -1368,6 +1885,9 @@ impl Hqp {
         let cmax = self.coff[k.min(self.p)];
         let amp = 1.0 / self.prel[..cmax].iter().fold(1.0f64, |m, &v| m.min(v));
         let scale = (1.0 + self.rho[..n].iter().map(|v| v * v).sum::<f64>().sqrt()) * amp;
+        // What rounding alone can put into a multiplier (the residuals' own noise, through the
+        // same solves): no multiplier below it freezes or removes a row.
+        self.lnoise = self.gnoise * amp;
         for i in (0..k.min(self.p)).rev() {
             let (ls, le, r, c0) = (self.lstart[i], self.lstart[i + 1], self.rank[i], self.coff[i]);
             if i + 1 == self.p
@@ -1435,27 +1955,30 @@ impl Hqp {
         scale
     }
 
-    /// Whether row j was removed too often for objective k in this solve.
-    fn removal_capped(&self, j: usize, k: usize) -> bool {
-        self.removal_stage[j] == k as u16 && self.removals[j] >= MAX_REMOVALS
-    }
-
-    /// The most wrong-signed, non-frozen active inequality for objective k, if beyond tolerance.
+    /// The most wrong-signed active inequality for objective k (not frozen by a higher
+    /// objective), if beyond tolerance; under Bland's rule the one of lowest index.
     fn most_wrong(&self, k: usize, scale: f64) -> Option<usize> {
+        let bland = self.bland;
         let mut best: Option<(usize, f64)> = None;
         let mut consider = |j: usize, score: f64| {
-            if best.is_none_or(|(_, b)| score > b) {
+            let better = match best {
+                None => true,
+                Some((bj, _)) if bland => j < bj,
+                Some((_, b)) => score > b,
+            };
+            if better {
                 best = Some((j, score));
             }
         };
-        let damped = k < self.p && self.damping_of(k) > 0.0;
         for t in 0..self.lstart[k.min(self.p)] {
             let j = self.arow[t];
-            if self.frozen[j] || self.removal_capped(j, k) || (damped && self.hold[j] > 0) {
+            if self.free_for(j, k) {
                 continue;
             }
             let l = self.lam[t] * self.row_norm[j];
-            let tol = (self.settings.dual_tol_wrong * scale).max(1e-10 * self.lmax);
+            let tol = (self.settings.dual_tol_wrong * scale)
+                .max(1e-10 * self.lmax)
+                .max(4.0 * self.lnoise);
             match self.state[j] {
                 RowState::Lower if l < -tol => consider(j, -l / scale),
                 RowState::Upper if l > tol => consider(j, l / scale),
@@ -1465,9 +1988,6 @@ impl Hqp {
         if k < self.p {
             for t in self.lstart[k]..self.lstart[k + 1] {
                 let j = self.arow[t];
-                if self.frozen[j] || self.removal_capped(j, k) {
-                    continue;
-                }
                 let r = self.res[t];
                 let tol = self
                     .tol_bound(j, self.target[j])
@@ -1483,30 +2003,28 @@ impl Hqp {
         best.map(|(j, _)| j)
     }
 
-    /// Certify objective k: freeze the higher rows it needs and fix level k's violated rows.
+    /// Certify objective k: freeze the higher rows it needs (non-zero multiplier) and hold
+    /// level k's equality rows (damping rows included) and unmet inequality rows at the values
+    /// they reached.
     fn freeze(&mut self, k: usize, scale: f64) {
+        if k < self.p {
+            self.pressure[k] = self.last_pressure;
+        }
         for t in 0..self.lstart[k.min(self.p)] {
             let j = self.arow[t];
-            let tol = (self.settings.dual_tol_freeze * scale).max(1e-9 * self.lmax);
-            if (self.lam[t] * self.row_norm[j]).abs() > tol {
-                self.frozen[j] = true;
+            let tol =
+                (self.settings.dual_tol_freeze * scale).max(1e-9 * self.lmax).max(self.lnoise);
+            if self.frozen_by[j] == UNFROZEN && (self.lam[t] * self.row_norm[j]).abs() > tol {
+                self.frozen_by[j] = k as u16;
             }
         }
         if k < self.p {
-            let damped = self.damping_of(k) > 0.0;
             for t in self.lstart[k]..self.lstart[k + 1] {
                 let j = self.arow[t];
-                if damped {
-                    // A damped level's rows keep their targets (re-solving with shifted
-                    // targets would damp again).
-                    self.frozen[j] = true;
-                    continue;
-                }
-                let v = self.res[t] + self.target[j]; // a_j·x, from `multipliers(k)`
-                if self.state[j] == RowState::Equality
-                    || (v - self.target[j]).abs() > self.tol_bound(j, self.target[j])
-                {
-                    self.frozen[j] = true;
+                let v = self.dot_row(j, &self.x);
+                let e = self.original_target(j);
+                if self.state[j] == RowState::Equality || (v - e).abs() > self.tol_bound(j, e) {
+                    self.frozen_by[j] = k as u16;
                     self.target[j] = v;
                 }
             }
