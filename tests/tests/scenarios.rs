@@ -185,6 +185,8 @@ fn hands_to_one_point_on_one_level() {
     let runs = by_rate(&o);
     assert_eq!(runs.len(), 3);
     for (r, hz) in runs {
+        // Open (issue 14): 6 reversal steps in 600 at 100 Hz (1.0 %, single reversals where
+        // contacts begin); assert_safe allows 1 %.
         assert_safe(r, &format!("scenario 5 at {hz} Hz"));
         assert!(reached(r, "arm_left_7_link", "arm_right_7_link"), "{hz} Hz: the hands met");
     }
@@ -199,10 +201,7 @@ fn hands_to_one_point_on_two_levels() {
         let what = format!("scenario 6 at {hz} Hz");
         assert_safe_and_strict(r, &what);
         assert!(r.hierarchy_velocity_deviation.is_some(), "{what}: compared");
-        // Open (issue 14): at 100 Hz, single reversals where contacts begin as the hands cross
-        // (7 in 600 steps); under 1 % at 250 Hz and 1 kHz.
-        let limit = if hz < 200.0 { 0.02 } else { 0.01 };
-        assert!(reversal_share(r) < limit, "{what}: {} reversals in {}", r.reversals(), steps(r));
+        assert!(reversal_share(r) < 0.01, "{what}: {} reversals in {}", r.reversals(), steps(r));
     }
 }
 

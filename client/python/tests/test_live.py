@@ -42,8 +42,14 @@ def main(prefix, layout_path):
         assert st.runtime & 8, "commanding (RT_COMMANDING)"
         task = c.push(hik.position_task("arm_left_7_link", [0.35, 0.3, 0.2], point=[0, 0, -0.1], gain=5.0))
         assert any(i.id == task and i.owner == c.owner for i in c.list())
-        publish_for(3.0)
-        err = c.task_error(c.status(), task)
+        # The hand converges (gain 5/s); a debug-build daemon overruns and skips periods, so
+        # allow up to 10 s of wall time.
+        err = None
+        for _ in range(20):
+            publish_for(0.5)
+            err = c.task_error(c.status(), task)
+            if err is not None and err < 0.05:
+                break
         assert err is not None and err < 0.05, err
         print("task", task, "error", err)
         try:

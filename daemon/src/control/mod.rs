@@ -39,6 +39,10 @@ const DAMPING_RATE: f64 = 10.0;
 /// ([`Hqp::pressure`](crate::solver::Hqp::pressure)).
 const PRESSING: f64 = 0.1;
 
+/// How long a damped level must move freely (pressing against nothing above) before its
+/// damping goes \[s\].
+const FREE_TIME: f64 = 1.0;
+
 /// A client task in its slot: level, activity and the task.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ClientTask {
@@ -164,6 +168,8 @@ pub struct Controller {
     /// How much each client level is damped, 0 to 1 (of the task damping), from how far it
     /// was from being met in the last step (see `mark_levels`).
     level_damped: [f64; MAX_CLIENT_LEVELS],
+    /// How long each client level has moved freely (see `mark_levels`) \[s\].
+    level_free: [f64; MAX_CLIENT_LEVELS],
     times: StepTimes,
     shape: Vec<usize>,
     // Scratch.
@@ -213,6 +219,7 @@ impl Controller {
             reports: vec![TaskReport::default(); max_tasks],
             solver_level: [usize::MAX; MAX_CLIENT_LEVELS],
             level_damped: [1.0; MAX_CLIENT_LEVELS],
+            level_free: [0.0; MAX_CLIENT_LEVELS],
             times: StepTimes::default(),
             err: vec![0.0; nv.max(MAX_TASK_ROWS)],
             shape: Vec::with_capacity(levels),
@@ -560,7 +567,8 @@ impl Controller {
     /// smoothly: none up to 2 %, full from 10 %, a smoothstep between, moving at most
     /// `DAMPING_RATE` per second both ways, so that it never switches abruptly; a level that
     /// appears starts fully damped (its first commands, often from a near-singular pose, stay
-    /// bounded). A level is met when its ratio is at most 5 %, or when it moves freely: the rows
+    /// bounded); a level that has moved freely for `FREE_TIME` is released. A level is met
+    /// when its ratio is at most 5 %, or when it moves freely: the rows
     /// above take up at most `PRESSING` of its gradient ([`Hqp::pressure`](crate::solver::Hqp::pressure)), so only its own
     /// damping keeps it from the exact step and it converges. Ratio and pressure are properties
     /// of the level's own optimum, which the levels below never change: the damping of a level
@@ -571,6 +579,7 @@ impl Controller {
         for (level, &k) in self.solver_level.iter().enumerate() {
             if k == usize::MAX {
                 self.level_damped[level] = 1.0;
+                self.level_free[level] = 0.0;
                 continue;
             }
             let (mut demand, mut scale) = (0.0f64, 1.0f64);
@@ -597,7 +606,15 @@ impl Controller {
             // rows above take less than PRESSING of it) moves freely: it converges, only more
             // slowly than undamped, and counts as met.
             free[level] = self.hqp.pressure(k) <= PRESSING;
-            let target = smooth(ratio[level], 0.02, 0.10);
+            self.level_free[level] =
+                if free[level] { self.level_free[level] + self.period } else { 0.0 };
+            // Held unmet by its own damping alone for FREE_TIME: released (a hand task pushed
+            // from a near-singular pose would otherwise converge at a fraction of its gain).
+            let target = if self.level_free[level] >= FREE_TIME {
+                0.0
+            } else {
+                smooth(ratio[level], 0.02, 0.10)
+            };
             let step = DAMPING_RATE * self.period;
             let now = self.level_damped[level];
             self.level_damped[level] = now + (target - now).clamp(-step, step);
