@@ -335,13 +335,7 @@ impl Connection {
             })?;
         let client =
             factory.client_builder().create().map_err(|e| ice("creating client", &s, e))?;
-        Ok(TaskClient {
-            client,
-            owner,
-            service: s,
-            timeout: Duration::from_secs(2),
-            owner_node: None,
-        })
+        Ok(TaskClient { client, owner, service: s, timeout: DEFAULT_TIMEOUT, owner_node: None })
     }
 }
 
@@ -426,6 +420,10 @@ impl StatusSubscriber {
     }
 }
 
+/// How long a [`TaskClient`] waits for an answer unless told otherwise
+/// ([`TaskClient::with_timeout`]), and `hikctl`'s default `--timeout`.
+pub const DEFAULT_TIMEOUT: Duration = Duration::from_secs(2);
+
 /// Pushes, updates, pops and lists tasks.
 pub struct TaskClient {
     client: RrClient<Ipc, TaskRequest, (), TaskResponse, ()>,
@@ -437,6 +435,20 @@ pub struct TaskClient {
 }
 
 impl TaskClient {
+    /// The same client waiting up to `timeout` for each answer (default [`DEFAULT_TIMEOUT`]).
+    /// A longer one suits a loaded machine or a debug-build daemon; the daemon answers
+    /// requests off its real-time thread, typically within a millisecond.
+    #[must_use]
+    pub fn with_timeout(mut self, timeout: Duration) -> Self {
+        self.timeout = timeout;
+        self
+    }
+
+    /// How long this client waits for each answer.
+    pub fn timeout(&self) -> Duration {
+        self.timeout
+    }
+
     /// Send a raw request (its `owner` is used as given) and wait for the response.
     ///
     /// # Errors

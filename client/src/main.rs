@@ -29,6 +29,9 @@ struct Cli {
     /// Robot name of the daemon (its `daemon.name`).
     #[arg(long, global = true, default_value = "reem-like")]
     robot: String,
+    /// Seconds to wait for the daemon's answer to a request or for a status message.
+    #[arg(long, global = true, default_value_t = hik_client::DEFAULT_TIMEOUT.as_secs_f64(), value_parser = positive_seconds)]
+    timeout: f64,
     #[command(subcommand)]
     command: Command,
 }
@@ -353,7 +356,7 @@ fn main() -> ExitCode {
             Ok(())
         }
         Command::Status => connect(&cli.prefix, &cli.robot).and_then(|c| {
-            let s = c.status_subscriber()?.wait(Duration::from_secs(2))?;
+            let s = c.status_subscriber()?.wait(Duration::from_secs_f64(cli.timeout))?;
             print!("{}", render(&cli.prefix, &cli.robot, &s));
             Ok(())
         }),
@@ -361,7 +364,7 @@ fn main() -> ExitCode {
             let sub = c.status_subscriber()?;
             let mut n = 0;
             loop {
-                let s = sub.wait(Duration::from_secs(2))?;
+                let s = sub.wait(Duration::from_secs_f64(cli.timeout))?;
                 // Clear the screen and draw from the top.
                 print!("\x1b[2J\x1b[H{}", render(&cli.prefix, &cli.robot, &s));
                 n += 1;
@@ -371,9 +374,8 @@ fn main() -> ExitCode {
                 std::thread::sleep(Duration::from_millis(interval_ms));
             }
         }),
-        Command::Tasks { owner, cmd } => {
-            connect(&cli.prefix, &cli.robot).and_then(|c| tasks(&c, owner, cmd))
-        }
+        Command::Tasks { owner, cmd } => connect(&cli.prefix, &cli.robot)
+            .and_then(|c| tasks(&c, owner, Duration::from_secs_f64(cli.timeout), cmd)),
         Command::Obstacle(o) => connect(&cli.prefix, &cli.robot).and_then(|c| obstacle(&c, o)),
         Command::Sim(a) => sim(&cli.prefix, &cli.robot, &a),
         Command::Bench { rate, duration, load, priority, out, robot_model, shared } => {
@@ -409,11 +411,23 @@ fn connect(prefix: &str, robot: &str) -> Result<Connection, ClientError> {
     Connection::open(prefix, robot)
 }
 
-fn tasks(c: &Connection, owner: u64, cmd: TasksCommand) -> Result<(), ClientError> {
+fn positive_seconds(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 && v <= 3600.0 => Ok(v),
+        _ => Err(format!("{s:?} is not a number of seconds in (0, 3600]")),
+    }
+}
+
+fn tasks(
+    c: &Connection,
+    owner: u64,
+    timeout: Duration,
+    cmd: TasksCommand,
+) -> Result<(), ClientError> {
     // One-shot commands: the tasks outlive this process (popped by `hikctl tasks pop`), except
     // with `push --hold`, whose task lives as long as the command.
     let hold = matches!(&cmd, TasksCommand::Push(a) if a.hold);
-    let t = if hold { c.tasks(owner)? } else { c.tasks_detached(owner)? };
+    let t = if hold { c.tasks(owner)? } else { c.tasks_detached(owner)? }.with_timeout(timeout);
     match cmd {
         TasksCommand::List => {
             let r = t.list()?;

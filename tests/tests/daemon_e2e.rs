@@ -19,6 +19,14 @@ use nalgebra::{UnitQuaternion, Vector3};
 use shm::*;
 
 const ROBOT: &str = "reem-like";
+/// How long the tests' task clients wait for an answer. The daemon answers within a
+/// millisecond when it has a core, but here the parallel tests' debug-build daemons (two at
+/// SCHED_FIFO, each using most of a core at 1 kHz) share the machine's two cores with the
+/// clients: CI once saw `hikctl`'s default 2 s run out. These tests check what the answers
+/// say, not how fast they come (the benches and the stuck-client test measure that).
+const ANSWER_TIMEOUT: Duration = Duration::from_secs(10);
+/// [`ANSWER_TIMEOUT`] as `hikctl --timeout` takes it.
+const ANSWER_TIMEOUT_S: &str = "10";
 
 fn prefix(tag: &str) -> String {
     static N: AtomicU32 = AtomicU32::new(0);
@@ -83,7 +91,7 @@ impl Daemon {
                 panic!("hikd exited during start-up: {st}\n{}", self.stderr());
             }
             let c = Connection::open(&self.prefix, ROBOT).expect("client node");
-            match (c.tasks(1), c.status_subscriber()) {
+            match (c.tasks(1).map(|t| t.with_timeout(ANSWER_TIMEOUT)), c.status_subscriber()) {
                 (Ok(t), Ok(s)) => return (c, t, s),
                 (Err(ClientError::NotRunning { .. }), _)
                 | (_, Err(ClientError::NotRunning { .. })) => {}
@@ -755,7 +763,7 @@ struct Hikctl(Child);
 impl Hikctl {
     fn start(prefix: &str, args: &[&str]) -> Self {
         let child = Process::new(hik_tests::hikctl())
-            .args(["--prefix", prefix])
+            .args(["--prefix", prefix, "--timeout", ANSWER_TIMEOUT_S])
             .args(args)
             .stdout(Stdio::piped())
             .stderr(Stdio::null())
@@ -996,7 +1004,8 @@ fn the_tasks_of_a_killed_client_are_popped_after_the_timeout_or_kept_by_config()
         let (_c, tasks, status) = d.connect();
         // A detached task of hikctl's (no owner node): it outlives its client.
         let out = Process::new(hik_tests::hikctl())
-            .args(["--prefix", &prefix, "tasks", "push", "position", "--frame", "arm_right_7_link"])
+            .args(["--prefix", &prefix, "--timeout", ANSWER_TIMEOUT_S, "tasks", "push", "position"])
+            .args(["--frame", "arm_right_7_link"])
             .args(["--position", "0.3,-0.3,0.2"])
             .output()
             .unwrap();

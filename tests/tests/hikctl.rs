@@ -5,9 +5,11 @@
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
+/// `hikctl --prefix <prefix> <args>`, waiting up to 10 s for answers: the demo, bench and
+/// soak tests beside this one load the machine's two cores with daemons of their own.
 fn run(prefix: &str, args: &[&str]) -> Output {
     Command::new(hik_tests::hikctl())
-        .args(["--prefix", prefix])
+        .args(["--prefix", prefix, "--timeout", "10"])
         .args(args)
         .output()
         .expect("hikctl")
@@ -127,6 +129,16 @@ fn hikctl_drives_a_daemon_with_its_simulator() {
     // Without a daemon, hikctl says so.
     let none = run(&prefix, &["status"]);
     assert!(!none.status.success() && text(&none).contains("no hikd serves"), "{}", text(&none));
+    // A timeout that is not a positive number of seconds is refused before anything runs.
+    let zero = Command::new(hik_tests::hikctl())
+        .args(["--prefix", &prefix, "--timeout", "0", "status"])
+        .output()
+        .expect("hikctl");
+    assert!(
+        !zero.status.success() && text(&zero).contains("is not a number of seconds"),
+        "{}",
+        text(&zero)
+    );
 }
 
 #[test]
