@@ -175,11 +175,15 @@ class Connection:
 
     Its node is the owner node of ``owner`` (``hik-owner/<prefix>/<robot>/<owner>``, as the Rust
     client's ``TaskClient``): when the connection is closed or the process dies, the daemon pops
-    the tasks it pushed after ``daemon.client-timeout-s`` (unless ``client-tasks = "keep"``)."""
+    the tasks it pushed after ``daemon.client-timeout-s`` (unless ``client-tasks = "keep"``).
+    ``timeout`` is how long a task request waits for its answer, in seconds (as hikctl's
+    ``--timeout``)."""
 
-    def __init__(self, prefix="hik", robot="reem-like", owner=0x7079):
+    def __init__(self, prefix="hik", robot="reem-like", owner=0x7079, timeout=2.0):
         iox2.set_log_level_from_env_or(iox2.LogLevel.Error)
-        self.prefix, self.robot, self.owner = prefix, robot, owner
+        if not timeout > 0.0:
+            raise ValueError(f"timeout {timeout!r} is not a positive number of seconds")
+        self.prefix, self.robot, self.owner, self.timeout = prefix, robot, owner, timeout
         name = iox2.NodeName.new(f"hik-owner/{prefix}/{robot}/{owner:016x}")
         self.node = iox2.NodeBuilder.new().name(name).create(iox2.ServiceType.Ipc)
         self._ports = {}
@@ -211,10 +215,11 @@ class Connection:
             return svc.client_builder().create()
         return self._port("tasks", make)
 
-    def request(self, req, timeout=2.0):
-        """Send a task request; the response (any code)."""
+    def request(self, req, timeout=None):
+        """Send a task request; the response (any code). Waits up to ``timeout`` seconds
+        (default: the connection's)."""
         pending = self._tasks().send_copy(req)
-        end = time.monotonic() + timeout
+        end = time.monotonic() + (self.timeout if timeout is None else timeout)
         while time.monotonic() < end:
             r = pending.receive()
             if r is not None:

@@ -23,7 +23,8 @@ def main(prefix, layout_path):
             assert getattr(t, name).offset == off, (t.__name__, name, getattr(t, name).offset, off)
     print("layout: all", len(hik.MESSAGES), "mirrors match")
 
-    with hik.Connection(prefix=prefix, robot="reem-like") as c:
+    # Answers may take a while when the parallel tests' daemons load the two cores.
+    with hik.Connection(prefix=prefix, robot="reem-like", timeout=10.0) as c:
         q = [0.0] * 18
         seq = 0
         def publish_for(seconds):
