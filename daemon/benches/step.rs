@@ -12,7 +12,9 @@
 //!   and a gaze task below (the stack of `hikctl bench`); `…, exact` the same with the client
 //!   levels never damped (`control.task-damping = 0`).
 //!
-//! Run: `taskset -c 1 cargo bench -p hik-daemon --bench step` (pinned, one core).
+//! Run: `taskset -c 1 cargo bench -p hik-daemon --bench step` (pinned, one core);
+//! `HIK_STEP_SLOWEST=1` adds what the slowest 1 % of the solves did (iterations, decompositions,
+//! active-set changes) against the mean, on stderr.
 
 use std::hint::black_box;
 use std::time::Instant;
@@ -142,6 +144,8 @@ fn run(name: &str, wide: bool, rate: f64, extra: bool, damping: f64) {
         (Vec::with_capacity(STEPS), [(); 4].map(|_| Vec::with_capacity(STEPS)));
     let (mut rows, mut iters, mut fallbacks) = (0u64, 0u64, 0u64);
     let mut old = Vec::new();
+    // Per step: solve time (µs), iterations, decompositions, active-set changes.
+    let mut solves: Vec<(f64, usize, usize, usize)> = Vec::with_capacity(STEPS);
     for k in 0..(STEPS + 500) as u64 {
         let t = k as f64 * dt;
         // The target moves every cycle, as a streamed trajectory would: a new task per cycle.
@@ -166,12 +170,22 @@ fn run(name: &str, wide: bool, rate: f64, extra: bool, damping: f64) {
                 s.push(ns as f64 * 1e-3);
             }
             rows += u64::from(cycle.controller().collision_ref().counts().rows);
-            iters += cycle.controller().solver().iterations() as u64;
+            let h = cycle.controller().solver();
+            iters += h.iterations() as u64;
+            solves.push((
+                st.solve_ns as f64 * 1e-3,
+                h.iterations(),
+                h.decompositions(),
+                h.changes(),
+            ));
             fallbacks += u64::from(cmd.flags & CMD_SOLVER_FALLBACK != 0);
         }
         if old.len() > 1000 {
             old.clear();
         }
+    }
+    if std::env::var_os("HIK_STEP_SLOWEST").is_some() {
+        slowest(name, &mut solves);
     }
     let n = total.len() as f64;
     let [kin, col, tasks, solve] = &mut stages;
@@ -189,6 +203,24 @@ fn run(name: &str, wide: bool, rate: f64, extra: bool, damping: f64) {
         percentile(col, 0.99),
         percentile(tasks, 0.99),
         percentile(solve, 0.99),
+    );
+}
+
+/// What the slowest 1 % of the solves did, against all of them (`HIK_STEP_SLOWEST=1`, on
+/// stderr): mean iterations, decompositions and active-set changes per solve.
+fn slowest(name: &str, solves: &mut [(f64, usize, usize, usize)]) {
+    solves.sort_by(|a, b| b.0.total_cmp(&a.0));
+    let mean = |s: &[(f64, usize, usize, usize)]| {
+        let n = s.len().max(1) as f64;
+        let sum =
+            |f: fn(&(f64, usize, usize, usize)) -> usize| s.iter().map(f).sum::<usize>() as f64 / n;
+        (sum(|t| t.1), sum(|t| t.2), sum(|t| t.3))
+    };
+    let (top, all) = (mean(&solves[..solves.len() / 100]), mean(solves));
+    eprintln!(
+        "{name}: slowest 1 % of solves: {:.1} iterations, {:.2} decompositions, {:.1} changes; \
+         all: {:.2}, {:.2}, {:.2}",
+        top.0, top.1, top.2, all.0, all.1, all.2
     );
 }
 
