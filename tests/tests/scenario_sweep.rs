@@ -8,8 +8,7 @@
 //! commanded velocity with and without the lower hand within 1e-6 m/s. Velocity reversals (by
 //! more than half the limit, from one cycle to the next) under 1 % of the steps, per rate over
 //! the sweep (a short run is a few hundred steps: a single contact-onset reversal in one of
-//! them is not chatter). Runs that fail and are known open are listed in `KNOWN_OPEN`; any
-//! other failure fails the test.
+//! them is not chatter). Every failure is printed with its scenario file; any fails the test.
 #![allow(clippy::print_stderr)]
 
 use std::fmt::Write as _;
@@ -20,12 +19,6 @@ use hik_daemon::solver::problems::SplitMix64;
 /// Size and seed of the sweep.
 const RUNS: usize = 240;
 const SEED: u64 = 0x14_5EED;
-
-/// Runs that fail, known and open (issue 14): a hand pressed by a sphere moving into it chatters
-/// at the velocity limits with two fallbacks (run 164, 1 kHz); the damped higher hand's
-/// command differs with and without the lower hand by 5e-2 m/s for a few cycles, where its
-/// damping settles on another set of binding rows (run 225, 100 Hz).
-const KNOWN_OPEN: [(usize, &str); 2] = [(164, "solver fallbacks"), (225, "depends on the lower")];
 
 /// Duration of a run \[s\].
 const DURATION: f64 = 1.6;
@@ -185,15 +178,5 @@ fn random_hand_targets_keep_safety_and_priority() {
     }
     eprintln!("{chattering} runs with reversals in 1 % of their steps or more");
     assert!(reached > RUNS / 10, "the sweep must bring bodies to d_s: {reached} items did");
-    // Open (issue 14), each printed above with its scenario: the runs listed in KNOWN_OPEN.
-    let known = |f: &String| {
-        KNOWN_OPEN.iter().any(|(k, why)| f.starts_with(&format!("run {k} ")) && f.contains(why))
-    };
-    for (k, why) in KNOWN_OPEN {
-        if !failures.iter().any(|f| f.starts_with(&format!("run {k} ")) && f.contains(why)) {
-            eprintln!("run {k} no longer fails ({why}): take it off KNOWN_OPEN");
-        }
-    }
-    let new: Vec<&String> = failures.iter().filter(|f| !known(f)).collect();
-    assert!(new.is_empty(), "{} failures:\n{}", new.len(), failures.join("\n"));
+    assert!(failures.is_empty(), "{} failures:\n{}", failures.len(), failures.join("\n"));
 }

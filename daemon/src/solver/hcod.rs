@@ -18,6 +18,12 @@ const BLAND_REMOVALS: u8 = 8;
 /// Times a solve may go back to a stage whose certificate the final check refused, before it
 /// ends with [`SolveStatus::Suboptimal`].
 const MAX_RESTARTS: usize = 3;
+/// `removals` of a row that its own stage's objective pushed straight back after removing it
+/// (see `Hqp::kept_for`); a row removed this often for one objective is kept too.
+const KEPT: u8 = u8::MAX;
+/// Rebuilds of a damped level's damping with the rows that bind for it, per certification of
+/// the level, before the two that only make the set consistent (see `Hqp::rebind`).
+const MAX_REBINDS: usize = 3;
 
 /// Largest problem a solver instance accepts; everything is allocated for it in [`Hqp::new`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -280,6 +286,8 @@ pub struct Hqp {
     /// The current stage steps towards the primal of its own levels only (see `solve`);
     /// otherwise towards the primal of every level.
     restricted: bool,
+    /// The row the last active-set change removed (`usize::MAX` after any other change).
+    just_removed: usize,
     /// Level costs (violations and damping rows, squared) when each level was certified.
     cert_cost: Vec<f64>,
     // Vectors.
@@ -381,6 +389,7 @@ impl Hqp {
             bland: false,
             still: 0,
             restricted: false,
+            just_removed: usize::MAX,
             cert_cost: vec![0.0; nl],
             x: vec![0.0; nv],
             xp: vec![0.0; nv],
@@ -502,9 +511,12 @@ impl Hqp {
 
     /// Whether row j bound for the damping of level k in the last solve (see
     /// [`Hqp::set_damping`]): j is a row of a level above k and an equality, or an active row
-    /// an objective at or above level k needed (non-zero multiplier).
+    /// an objective at or above level k needed (non-zero multiplier). None binds for the last
+    /// level, whose damping is not projected (nothing is below it).
     pub fn binds_for(&self, j: usize, k: usize) -> bool {
-        j < self.level_start[k] && (self.lo[j] == self.hi[j] || self.bind_at[j] <= k as u16)
+        k + 1 < self.p
+            && j < self.level_start[k]
+            && (self.lo[j] == self.hi[j] || self.bind_at[j] <= k as u16)
     }
 
     /// Active-set state of row `j` after the last solve.
@@ -574,8 +586,9 @@ impl Hqp {
     /// on the levels above only (through their rows and B, a property of their optimum and of
     /// this level's), never on a level below, so higher levels are never affected and level k's
     /// optimum does not depend on the levels below it. The solver adds the rows `η Vᵀx = 0` to
-    /// the level, and rebuilds them when level k is certified with another B (at most 3 times
-    /// per solve); for an identity last level (the posture) `V = I` and the term is `η²‖x‖²`,
+    /// the level, and rebuilds them when level k is certified with another B (three times per
+    /// certification; then B is only made consistent: every row in it at its bound, see
+    /// `rebind`); for an identity last level (the posture) `V = I` and the term is `η²‖x‖²`,
     /// handled in closed form. A negative or non-finite `eta` counts as 0.
     pub fn set_damping(&mut self, k: usize, eta: f64) {
         if k < self.damping.len() {
@@ -639,7 +652,10 @@ impl Hqp {
     /// At the end of the step the multipliers of objective k decide: the most wrong-signed
     /// active inequality (not frozen by a higher objective) leaves, or the stage is certified
     /// (rows with a non-zero multiplier frozen, the level's unmet rows held at their values).
-    /// A row removed twice for one objective switches the solve to Bland's rule. When the last
+    /// A row removed twice for one objective switches the solve to Bland's rule; a row that
+    /// the stage's own step pushes straight back out after its removal (a multiplier whose
+    /// sign was rounding, at a degenerate point) comes back and stays for that objective.
+    /// When the last
     /// stage is certified, every stage certified before the last active-set change is checked
     /// again (its multipliers' signs and its cost): a refused stage is searched again, and
     /// after three refusals the status is [`SolveStatus::Suboptimal`].
@@ -723,6 +739,7 @@ impl Hqp {
         let mut stage = 0usize;
         let mut rebinds = 0usize;
         self.restricted = false;
+        self.just_removed = usize::MAX;
         self.status = SolveStatus::MaxIterations;
         'search: while self.iterations < self.settings.max_iterations {
             self.iterations += 1;
@@ -760,16 +777,22 @@ impl Hqp {
                 }
                 let reach = if self.restricted { stage } else { self.p };
                 if let Some((j, side, tau)) = self.blocking_row(stage, reach) {
-                    if !self.restricted
-                        && self.state[j] == RowState::Inactive
+                    let bounced = self.state[j] == RowState::Inactive
                         && self.removal_stage[j] == stage as u16
-                        && tau <= 1e-12
-                    {
+                        && tau <= 1e-12;
+                    if bounced && !self.restricted {
                         // A row just removed for this objective is pushed back out by the
                         // levels below: from here on this stage steps for its own objective.
                         self.restricted = true;
                         continue;
                     }
+                    if bounced && self.just_removed == j {
+                        // ... and, right after its removal, by the stage's own objective: its
+                        // multiplier's sign was rounding (a descent direction without the row
+                        // keeps it). It comes back and stays for this objective.
+                        self.removals[j] = KEPT;
+                    }
+                    self.just_removed = usize::MAX;
                     for i in 0..n {
                         self.x[i] += tau * self.dir[i];
                     }
@@ -813,7 +836,7 @@ impl Hqp {
                         continue 'search;
                     }
                     self.freeze(stage, scale);
-                    if stage < self.p && rebinds < 3 && self.rebind(stage) {
+                    if stage < self.p && rebinds <= MAX_REBINDS + 1 && self.rebind(stage, rebinds) {
                         // Its damping changed with the rows that bind: search the stage again.
                         rebinds += 1;
                         self.unfreeze_from(stage);
@@ -845,6 +868,7 @@ impl Hqp {
                 Some(t) => {
                     self.restarts += 1;
                     self.restricted = false;
+                    self.just_removed = usize::MAX;
                     self.unfreeze_from(t);
                     stage = t;
                     self.last_change_stage = t;
@@ -990,30 +1014,60 @@ impl Hqp {
             self.target[d] = 0.0;
             self.row_norm[d] = eta;
             self.frozen_by[d] = UNFROZEN;
+            // A rebuilt row's coefficients are new: its unit-column cache (of this solve) too.
+            self.unit_gen[d] = self.generation.wrapping_sub(1);
         }
     }
 
     /// After certifying damped level k: the rows above that bind now (equalities, active rows
     /// frozen by objectives ≤ k); if they differ from those its damping was built with, rebuild
     /// it (returns true: the stage is searched again with the new objective).
-    fn rebind(&mut self, k: usize) -> bool {
+    ///
+    /// The rows that bind are a property of the level's optimum and its optimum one of them:
+    /// rarely the two have no consistent pair (a row pressed with the damping built without it
+    /// and left with the damping built with it). The check of the optimum needs only that
+    /// every row the damping was built with is at its bound. So after `MAX_REBINDS` rebuilds
+    /// (`rebinds`) the next drops the rows that left their bounds, and should some leave again,
+    /// the last takes only the rows the objectives strictly above k froze (they stay at their
+    /// bounds while the stage is searched again: consistent by construction); no rebuild
+    /// follows that.
+    fn rebind(&mut self, k: usize, rebinds: usize) -> bool {
         if self.dend[k] == self.dstart[k] || k + 1 == self.p {
             return false; // not damped by rows, or not projected
         }
+        let kk = k as u16;
+        let left = |h: &Self, j: usize| {
+            h.lo[j] != h.hi[j] && h.bind_at[j] <= kk && h.state[j] == RowState::Inactive
+        };
         let mut changed = false;
-        for j in 0..self.level_start[k] {
-            let b = if self.state[j] != RowState::Inactive
-                && self.frozen_by[j] != UNFROZEN
-                && self.shapes[j]
-            {
-                self.frozen_by[j]
-            } else {
-                UNFROZEN
-            };
-            if b != self.bind_at[j] && (b <= k as u16 || self.bind_at[j] <= k as u16) {
-                changed = true;
+        if rebinds < MAX_REBINDS {
+            for j in 0..self.level_start[k] {
+                let b = if self.state[j] != RowState::Inactive
+                    && self.frozen_by[j] != UNFROZEN
+                    && self.shapes[j]
+                {
+                    self.frozen_by[j]
+                } else {
+                    UNFROZEN
+                };
+                if b != self.bind_at[j] && (b <= kk || self.bind_at[j] <= kk) {
+                    changed = true;
+                }
+                self.bind_at[j] = b;
             }
-            self.bind_at[j] = b;
+        } else if (0..self.level_start[k]).any(|j| left(self, j)) {
+            changed = true;
+            let strict = rebinds > MAX_REBINDS;
+            for j in 0..self.level_start[k] {
+                if strict {
+                    let above = self.state[j] != RowState::Inactive
+                        && usize::from(self.frozen_by[j]) < k
+                        && self.shapes[j];
+                    self.bind_at[j] = if above { self.frozen_by[j] } else { UNFROZEN };
+                } else if left(self, j) {
+                    self.bind_at[j] = UNFROZEN;
+                }
+            }
         }
         if changed {
             self.build_damping_level(k, self.dend[k]);
@@ -1064,6 +1118,7 @@ impl Hqp {
         if self.removal_stage[j] != stage as u16 {
             (self.removal_stage[j], self.removals[j]) = (stage as u16, 0);
         }
+        self.just_removed = j;
         self.removals[j] = self.removals[j].saturating_add(1);
         if self.removals[j] >= BLAND_REMOVALS {
             self.bland = true;
@@ -1192,6 +1247,12 @@ impl Hqp {
             RowState::Upper => self.hi[j],
             _ => self.lo[j],
         }
+    }
+
+    /// Whether row j came back at once after its removal for objective k, and so is not
+    /// removed for k again in this solve.
+    fn kept_for(&self, j: usize, k: usize) -> bool {
+        self.removals[j] == KEPT && self.removal_stage[j] == k as u16
     }
 
     /// Whether row j may have a multiplier of any sign for objective k (an equality, or frozen
@@ -1972,7 +2033,7 @@ impl Hqp {
         };
         for t in 0..self.lstart[k.min(self.p)] {
             let j = self.arow[t];
-            if self.free_for(j, k) {
+            if self.free_for(j, k) || self.kept_for(j, k) {
                 continue;
             }
             let l = self.lam[t] * self.row_norm[j];

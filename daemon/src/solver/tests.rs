@@ -103,3 +103,28 @@ fn invalid_input_gives_a_status_and_a_zero_solution() {
     assert!(h.set_shape(2, &[2]).is_err());
     assert!(Hqp::new(Capacity { vars: 0, levels: 1, rows: 1 }, Settings::exact()).is_err());
 }
+
+#[test]
+fn a_damping_rebuilt_in_the_solve_is_factored_as_built() {
+    // Level 0: x2 ≤ −1 and x2 ≥ 0 conflict: x2 = −0.5, both rows active and frozen. Level 1,
+    // damped (η = 0.5): x2 = −1.4, x0 + 0.5 x2 = 1, x1 − 0.3 x2 = −1; its damping is first
+    // built without the rows above (cold), then rebuilt when they bind, in the same solve; the
+    // rebuilt rows are unit rows in other columns than the first ones. With x2 fixed,
+    // x0 = (1 − 0.5 x2) / (1 + η²) = 1, x1 = (−1 + 0.3 x2) / (1 + η²) = −0.92.
+    let mut h = solver(
+        3,
+        &[
+            &[(&[0.0, 0.0, 1.0], -INF, -1.0), (&[0.0, 0.0, -1.0], -INF, 0.0)],
+            &[
+                (&[0.0, 0.0, 1.0], -1.4, -1.4),
+                (&[1.0, 0.0, 0.5], 1.0, 1.0),
+                (&[0.0, 1.0, -0.3], -1.0, -1.0),
+            ],
+            &[(&[1.0, 1.0, 1.0], 0.0, 0.0)],
+        ],
+    );
+    h.set_damping(1, 0.5);
+    assert_eq!(h.solve(), SolveStatus::Optimal);
+    assert!(close(h.x(), &[1.0, -0.92, -0.5]), "{:?}", h.x());
+    assert!(h.binds_for(0, 1) && h.binds_for(1, 1));
+}
