@@ -11,7 +11,8 @@
 //! # approach-speeds = [0.25, 0.5, 1.0]  # one run per collision ξ [m/s] (a gain study)
 //! # obstacle-speeds = [0.1, 0.3, 0.5]   # one run per obstacle speed [m/s]: every motion of
 //! #                                     # every obstacle keeps its path and moves at that speed
-//! # compare-without = 1                 # also run without task 1; compare the others' errors
+//! # compare-without = 1                 # also run without task 1, as the first run (its rate,
+//! #                                     # ξ, obstacle speed); compare the others' errors
 //!
 //! [initial]                             # joint positions [rad | m] (default: posture reference)
 //! arm_left_4_joint = -1.2
@@ -628,6 +629,7 @@ impl Noise {
 }
 
 /// One run of a scenario: its rate, collision ξ and obstacle speed.
+#[derive(Clone)]
 struct Variant {
     rate: Option<f64>,
     approach: Option<f64>,
@@ -1037,6 +1039,8 @@ pub fn run(sc: &Scenario, robot: &LoadedRobot, file: &str) -> Result<Outcome, Of
             variants.push(Variant { rate, approach: None, obstacle_speed: None, label: at });
         }
     }
+    // The run without a task repeats the first variant (its rate, ξ and obstacle speed).
+    let first = variants[0].clone();
     let mut runs: Vec<Trace> = variants
         .into_iter()
         .map(|v| run_one(sc, robot, &specs, &initial, &v, sc.compare_without))
@@ -1045,12 +1049,10 @@ pub fn run(sc: &Scenario, robot: &LoadedRobot, file: &str) -> Result<Outcome, Of
     if let Some(w) = sc.compare_without {
         let mut less = specs.clone();
         less[w] = None;
-        let v = Variant {
-            rate: rates[0],
-            approach: None,
-            obstacle_speed: None,
-            label: format!("without task {w}"),
-        };
+        let without = format!("without task {w}");
+        let label =
+            if first.label.is_empty() { without } else { format!("{}, {without}", first.label) };
+        let v = Variant { label, ..first };
         let r = run_one(sc, robot, &less, &initial, &v, None);
         let full = &runs[0];
         let mut dev = 0.0f64;
@@ -1304,6 +1306,47 @@ end = 2.5
         let (p, v, _) = t.pose(6.0);
         assert!((p[0] - 1.0).abs() < 1e-12 && (p[1] - 0.25).abs() < 1e-12, "{p:?}");
         assert!((v[1] - 0.25).abs() < 1e-12 && v[0] == 0.0, "{v:?}");
+    }
+
+    #[test]
+    fn the_run_without_a_task_repeats_the_first_variant() {
+        let sc = scenario(
+            r#"
+name = "t"
+robot = "builtin:reem-like"
+duration = 0.2
+rates-hz = [100.0, 250.0]
+obstacle-speeds = [0.5, 0.1]
+compare-without = 1
+[[task]]
+kind = "position"
+level = 0
+frame = "arm_left_7_link"
+position = [0.3, 0.3, 0.1]
+[[task]]
+kind = "position"
+level = 1
+frame = "arm_right_7_link"
+position = [0.3, -0.3, 0.1]
+[[obstacle]]
+id = 1
+shape = "sphere"
+size = [0.05, 0.0, 0.0]
+position = [0.6, 0.0, 0.1]
+[[motion]]
+obstacle = 1
+by = [-0.2, 0.0, 0.0]
+start = 0.0
+end = 0.1
+"#,
+        );
+        let robot = crate::setup::load(&ConfigSource::parse("builtin:reem-like")).expect("builtin");
+        let o = run(&sc, &robot, "t.toml").expect("runs");
+        let (first, without) = (&o.runs[0], o.runs.last().expect("runs"));
+        assert_eq!(o.runs.len(), 5);
+        assert_eq!(first.label, "100 Hz, obstacle 0.5 m/s");
+        assert_eq!(without.label, "100 Hz, obstacle 0.5 m/s, without task 1");
+        assert_eq!(first.t, without.t, "the same rate and duration");
     }
 
     #[test]
