@@ -836,7 +836,10 @@ fn a_killed_simulator_means_a_hold_within_3_periods_and_a_new_one_resumes_contro
     let (c, _t, _s) = d.connect();
     let cmds = c.command_subscriber().expect("command subscriber");
     // Every command whose state is 3 or more periods old holds (stale-after-periods = 2).
+    // `seen`: the cycles of the last two commands this test read.
+    let seen = std::cell::Cell::new((0u64, 0u64));
     let check = |c: &Command| {
+        seen.set((seen.get().1, c.cycle));
         assert!(c.velocity[..c.nv as usize].iter().all(|v| v.is_finite()), "{c:?}");
         if c.state_age_cycles >= 3 {
             assert!(is_hold(c), "a command 3 periods after the last state is not a hold: {c:?}");
@@ -854,11 +857,15 @@ fn a_killed_simulator_means_a_hold_within_3_periods_and_a_new_one_resumes_contro
         let hold = watch_commands(&cmds, Duration::from_secs(5), "hold", check, is_hold);
         // The first hold is the first cycle 3 periods after the last state, not earlier; a
         // later one only when the cycle before it overran and skipped periods (which it
-        // says), as happens on a loaded 2-core machine.
+        // says), as happens on a loaded 2-core machine, or when the commands between the
+        // last one read here and the hold were dropped unread (the subscriber keeps 4: this
+        // thread did not run for a few periods), one of which was then the first hold.
+        let unread = hold.cycle.saturating_sub(seen.get().0 + 1);
         assert!(hold.state_age_cycles >= 3, "round {round}: early hold {hold:?}");
         assert!(
-            hold.state_age_cycles == 3 || hold.flags & CMD_OVERRUN != 0,
-            "round {round}: first hold {hold:?} is {} periods late with no overrun",
+            u64::from(hold.state_age_cycles) <= 3 + unread || hold.flags & CMD_OVERRUN != 0,
+            "round {round}: first hold {hold:?} is {} periods late with no overrun and {unread} \
+             commands unread",
             hold.state_age_cycles
         );
         // Still holding a while later (nobody publishes).
