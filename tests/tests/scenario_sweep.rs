@@ -16,9 +16,16 @@ use std::fmt::Write as _;
 use hik_daemon::offline::simulate::{self, CROSSING_BAND};
 use hik_daemon::solver::problems::SplitMix64;
 
-/// Size and seed of the sweep.
+/// Size and seed of the sweep (`HIK_SWEEP_SEED=0x…` runs the same sweep with another seed).
 const RUNS: usize = 240;
 const SEED: u64 = 0x14_5EED;
+
+fn seed() -> u64 {
+    std::env::var("HIK_SWEEP_SEED").map_or(SEED, |s| {
+        let s = s.trim_start_matches("0x");
+        u64::from_str_radix(s, 16).expect("HIK_SWEEP_SEED: a hexadecimal seed")
+    })
+}
 
 /// Duration of a run \[s\].
 const DURATION: f64 = 1.6;
@@ -94,7 +101,8 @@ fn case(r: &mut SplitMix64, k: usize) -> Case {
 fn random_hand_targets_keep_safety_and_priority() {
     let dir = std::env::temp_dir().join(format!("hik-sweep-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temp dir");
-    let mut r = SplitMix64::new(SEED);
+    let seed = seed();
+    let mut r = SplitMix64::new(seed);
     // Per rate: steps, reversal steps.
     let mut per_rate = [(0usize, 0usize); 3];
     let (mut worst_margin, mut worst_dev, mut reached) = (f64::INFINITY, 0.0f64, 0);
@@ -167,7 +175,7 @@ fn random_hand_targets_keep_safety_and_priority() {
     }
     let _ = std::fs::remove_dir_all(&dir);
     eprintln!(
-        "{RUNS} runs (seed {SEED:#x}): worst margin {worst_margin:+.4} m, {reached} items within \
+        "{RUNS} runs (seed {seed:#x}): worst margin {worst_margin:+.4} m, {reached} items within \
          2 mm of d_s, {outrun} outrun by the sphere, {redrawn} redrawn (sphere within reach at the start), worst hierarchy deviation {worst_dev:.3e} m/s"
     );
     for (rate, (steps, rev)) in [100, 250, 1000].iter().zip(per_rate) {

@@ -88,6 +88,9 @@ pub struct PairStatus {
     /// Signed distance \[m\] (+∞ for an obstacle slot without obstacle). For a pair the broad
     /// phase found far (bounding spheres farther apart than d_i + hysteresis), a lower bound.
     pub distance: f64,
+    /// The distance its damper sees \[m\]: `distance`, raised for an end contact that fades in
+    /// (see [`end_weight`]). Row slots go to the contacts whose dampers see them nearest.
+    pub seen_distance: f64,
     /// Within the influence distance (with hysteresis).
     pub active: bool,
     /// Row slot, if the pair has one this cycle.
@@ -105,6 +108,7 @@ impl PairStatus {
         let z = Vector3::zeros();
         Self {
             distance: f64::INFINITY,
+            seen_distance: f64::INFINITY,
             active: false,
             slot: None,
             lower: f64::NEG_INFINITY,
@@ -294,7 +298,7 @@ impl CollisionModel {
 
     /// Distances of every pair at the kinematics' current configuration, activity with
     /// hysteresis, and the row slots (kept by pairs that stay active, free slots to the
-    /// nearest new ones). Allocates nothing.
+    /// new ones nearest as their dampers see them: a fading end contact by its raised distance). Allocates nothing.
     pub fn update(&mut self, kin: &Kinematics) -> CollisionCounts {
         for ((w, b), sph) in self.world.iter_mut().zip(&self.bodies).zip(&mut self.spheres) {
             *w = b.local.transformed(kin.link_pose(b.link));
@@ -378,14 +382,24 @@ impl CollisionModel {
                 self.status[item as usize].slot = Some(s as u16);
             }
         }
-        // New active pairs, nearest first.
+        // New active pairs, nearest first. With every slot taken, only those nearer than the
+        // farthest holder can get one (a replacement only brings the farthest nearer).
+        let full = self.slot_item.iter().all(|&i| i != NO_ITEM);
+        let far_held = if full {
+            self.slot_item
+                .iter()
+                .map(|&i| self.status[i as usize].seen_distance)
+                .fold(f64::NEG_INFINITY, f64::max)
+        } else {
+            f64::INFINITY
+        };
         self.candidates.clear();
         let mut counts = CollisionCounts::default();
         for (i, st) in self.status.iter().enumerate() {
             if st.active {
                 counts.active += 1;
-                if st.slot.is_none() {
-                    self.candidates.push((st.distance, i as u32));
+                if st.slot.is_none() && st.seen_distance < far_held {
+                    self.candidates.push((st.seen_distance, i as u32));
                 }
             }
         }
@@ -413,7 +427,7 @@ impl CollisionModel {
                     .slot_item
                     .iter()
                     .enumerate()
-                    .map(|(s, &it)| (s, self.status[it as usize].distance))
+                    .map(|(s, &it)| (s, self.status[it as usize].seen_distance))
                     .fold((usize::MAX, f64::NEG_INFINITY), |a, b| if b.1 > a.1 { b } else { a });
                 if s == usize::MAX || far <= d {
                     // Candidates come nearest first: no later one can replace either.
@@ -566,6 +580,7 @@ pub fn capsule_contacts(c1: &Capsule, c2: &Capsule) -> [Option<(f64, Proximity)>
 /// A pair the broad phase found beyond its influence: no row, no normal to keep.
 fn far(st: &mut PairStatus, bound: f64) {
     st.distance = bound;
+    st.seen_distance = bound;
     st.active = false;
     st.lower = f64::NEG_INFINITY;
     st.hint = false;
@@ -605,6 +620,7 @@ fn refresh_raised(st: &mut PairStatus, prox: Proximity, params: &DamperParams, r
     let seen = prox.distance + raise;
     st.proximity = prox;
     st.distance = prox.distance;
+    st.seen_distance = seen;
     st.active = params.is_active(seen, was);
     st.lower = if st.active { params.lower_bound(seen) } else { f64::NEG_INFINITY };
     // Keep orienting by the last normal while the pair is near; forget it when it is far.

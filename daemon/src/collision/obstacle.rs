@@ -131,6 +131,9 @@ fn point_box(p: &Vector3<f64>, h: &Vector3<f64>) -> (f64, Vector3<f64>, Vector3<
 /// piecewise-linear max_i(|p_i| − h_i) on the chord inside: its minimum is at an end of the
 /// chord, where a coordinate crosses 0, or where two terms cross; all are evaluated.
 fn segment_box_parameter(a: &Vector3<f64>, b: &Vector3<f64>, h: &Vector3<f64>) -> f64 {
+    if a == b {
+        return 0.0; // a point (the end contacts of a body against a box)
+    }
     let d = b - a;
     let at = |t: f64| a + d * t;
     // The chord inside the closed box (slab method).

@@ -265,8 +265,10 @@ mod rows {
             (c.active as usize, c.rows, c.dropped as usize),
             (contacts.len(), 5, contacts.len() - 5)
         );
+        // Ranked by the distance their dampers see: a fading end contact (seen farther than
+        // it is) must not take the slot of a contact whose row is in full effect.
         let mut d: Vec<f64> =
-            contacts.iter().map(|&(i, k)| m.pair_contact(i, k).distance).collect();
+            contacts.iter().map(|&(i, k)| m.pair_contact(i, k).seen_distance).collect();
         d.sort_by(f64::total_cmp);
         let held: Vec<(usize, usize)> = contacts
             .iter()
@@ -275,12 +277,55 @@ mod rows {
             .collect();
         assert_eq!(held.len(), 5);
         for &(i, k) in &held {
-            assert!(m.pair_contact(i, k).distance <= d[4]);
+            let st = m.pair_contact(i, k);
+            assert!(st.seen_distance >= st.distance);
+            assert!(st.seen_distance <= d[4], "contact {k} of pair {i} holds a slot");
         }
+
         let slots: Vec<_> = held.iter().map(|&(i, k)| m.pair_contact(i, k).slot).collect();
         m.update(&kin);
         let again: Vec<_> = held.iter().map(|&(i, k)| m.pair_contact(i, k).slot).collect();
         assert_eq!(slots, again, "slots moved without a change");
+    }
+
+    /// Random configurations, fresh models with few slots: the contacts holding slots are the
+    /// nearest as their dampers see them, so an end contact that has only begun to fade in
+    /// (its row nearly without effect) never holds a slot a full row wants. In the step
+    /// benchmark one such contact took, for one cycle in fifteen, the slot of a row that held
+    /// a hand back, and the command jumped.
+    #[test]
+    fn a_fading_end_contact_never_takes_the_slot_of_a_full_row() {
+        let robot = loaded();
+        let mut kin = robot.kinematics.clone();
+        let np = setup::self_pairs(&robot, None).expect("pairs").len();
+        let mut r = SplitMix64::new(77);
+        let mut fading_nearer = 0;
+        for case in 0..200 {
+            let slots = 3 + case % 8;
+            let mut m = wide_model(&robot, slots);
+            kin.update(&random_q(&kin, &mut r));
+            m.update(&kin);
+            let contacts: Vec<&PairStatus> = (0..np)
+                .flat_map(|i| (0..CONTACTS).map(move |k| (i, k)))
+                .map(|(i, k)| m.pair_contact(i, k))
+                .filter(|st| st.active)
+                .collect();
+            let far_held = contacts
+                .iter()
+                .filter(|st| st.slot.is_some())
+                .map(|st| st.seen_distance)
+                .fold(f64::NEG_INFINITY, f64::max);
+            for st in &contacts {
+                assert!(st.seen_distance >= st.distance, "case {case}");
+                if st.slot.is_none() {
+                    assert!(st.seen_distance >= far_held, "case {case}: a nearer contact left out");
+                    if st.distance < far_held {
+                        fading_nearer += 1;
+                    }
+                }
+            }
+        }
+        assert!(fading_nearer > 0, "no case had a fading end contact nearer than a slot holder");
     }
 }
 

@@ -2,6 +2,26 @@
 
 const NONE: u32 = u32::MAX;
 
+/// Diagnostic trace of the active-set search (feature `solver-trace`, switched on at run time
+/// with [`set_trace`]); compiled out otherwise.
+#[cfg(feature = "solver-trace")]
+static TRACE: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Switch the search trace on stderr on or off (feature `solver-trace`).
+#[cfg(feature = "solver-trace")]
+pub fn set_trace(on: bool) {
+    TRACE.store(on, std::sync::atomic::Ordering::Relaxed);
+}
+
+macro_rules! trace {
+    ($($t:tt)*) => {
+        #[cfg(feature = "solver-trace")]
+        if TRACE.load(std::sync::atomic::Ordering::Relaxed) {
+            eprintln!($($t)*);
+        }
+    };
+}
+
 /// `frozen_by` of a row no objective has frozen.
 const UNFROZEN: u16 = u16::MAX;
 
@@ -468,6 +488,12 @@ impl Hqp {
         self.hi[j] = hi;
     }
 
+    /// Coefficients of row `j` (length n).
+    pub fn row(&self, j: usize) -> &[f64] {
+        let s = self.cap.vars;
+        &self.a[j * s..j * s + self.n]
+    }
+
     /// Mutable coefficients of row `j` (length n).
     pub fn row_mut(&mut self, j: usize) -> &mut [f64] {
         let s = self.cap.vars;
@@ -627,6 +653,9 @@ impl Hqp {
 
     /// Signed violation of row j at the last solution (> 0 above hi, < 0 below lo).
     pub fn violation(&self, j: usize) -> f64 {
+        if self.unbounded(j) {
+            return 0.0;
+        }
         let v = self.row_value(j);
         (v - self.hi[j]).max(0.0) - (self.lo[j] - v).max(0.0)
     }
@@ -636,9 +665,15 @@ impl Hqp {
         self.level_rows(k).map(|j| self.violation(j).powi(2)).sum::<f64>().sqrt()
     }
 
+    /// Row j has no finite bound (a free slot): never violated, never active.
+    #[inline]
+    fn unbounded(&self, j: usize) -> bool {
+        self.lo[j] == f64::NEG_INFINITY && self.hi[j] == f64::INFINITY
+    }
+
     fn dot_row(&self, j: usize, v: &[f64]) -> f64 {
         let s = self.cap.vars;
-        self.a[j * s..j * s + self.n].iter().zip(&v[..self.n]).map(|(a, b)| a * b).sum()
+        dot(&self.a[j * s..j * s + self.n], &v[..self.n])
     }
 
     /// Solve the current problem, warm-started from the last active set when the shape is
@@ -665,7 +700,10 @@ impl Hqp {
     ///
     /// # Performance
     /// No allocation. One decomposition at the start; each active-set change an update that
-    /// refactors only from the changed pivot step on (O(n (n + m)) to O(m n²)).
+    /// refactors only from the changed pivot step on (O(n (n + m)) to O(m n²)). A warm solve
+    /// starts at the primal of the previous active set, with the rows it violates active, or —
+    /// when that primal has more than twice the previous solution's norm and violates more
+    /// rows than it — at the previous solution.
     pub fn solve(&mut self) -> SolveStatus {
         let n = self.n;
         let rows = self.level_start[self.p];
@@ -728,13 +766,47 @@ impl Hqp {
             }
         }
         self.stage = 0;
+        trace!(
+            "solve start: warm {} active per level {:?}",
+            self.warm_valid,
+            (0..self.p)
+                .map(|k| self
+                    .level_rows(k)
+                    .filter(|&j| self.state[j] != RowState::Inactive)
+                    .count())
+                .collect::<Vec<_>>()
+        );
         self.decompose();
         self.primal();
         self.pending = Pending::Nothing;
-        self.x[..n].copy_from_slice(&self.xp[..n]);
-        self.x_full = true;
+        trace!(
+            "start primal |xp| {:.4} |x_prev| {:.4} damping {:?} ranks {:?}",
+            dot(&self.xp[..n], &self.xp[..n]).sqrt(),
+            dot(&self.x[..n], &self.x[..n]).sqrt(),
+            (0..self.p).map(|k| (self.damping_of(k), self.dlen[k])).collect::<Vec<_>>(),
+            &self.rank[..self.p]
+        );
+        // The start point: the primal of the warm active set, unless that has exploded (more
+        // than twice the norm of the previous solution: near a singular configuration, an
+        // undamped level losing rank) and the previous solution violates fewer inactive rows.
+        // From an exploded primal most rows would enter at once, for the search to remove them
+        // again one by one (the step benchmark's slowest solves: 50–70 changes). The search
+        // steps from the start point chosen.
+        let at_primal = self.violated_count(false);
+        let from_previous = at_primal > 0
+            && self.warm_valid
+            && self.x[..n].iter().all(|v| v.is_finite())
+            && dot(&self.xp[..n], &self.xp[..n]) > 4.0 * dot(&self.x[..n], &self.x[..n])
+            && self.violated_count(true) < at_primal;
+        trace!("start from previous: {from_previous}");
+        if !from_previous {
+            self.x[..n].copy_from_slice(&self.xp[..n]);
+        }
+        self.x_full = !from_previous;
         // Rows violated at the start point enter at once (then every inactive row is satisfied).
-        self.activate_violated(0, self.p);
+        if at_primal > 0 {
+            self.activate_violated(0, self.p);
+        }
         self.last_change_stage = 0;
         let mut stage = 0usize;
         let mut rebinds = 0usize;
@@ -802,6 +874,16 @@ impl Hqp {
                     } else {
                         self.note_still();
                     }
+                    trace!(
+                        "  it {} st {} block {} (L{}) {:?} tau {:.3e} restricted {}",
+                        self.iterations,
+                        stage,
+                        j,
+                        self.level_of(j),
+                        side,
+                        tau,
+                        self.restricted
+                    );
                     if side == RowState::Inactive {
                         self.state[j] = RowState::Inactive;
                         self.pending = self.pending.then(Pending::One(j, false));
@@ -836,9 +918,11 @@ impl Hqp {
                         continue 'search;
                     }
                     self.freeze(stage, scale);
+                    trace!("  it {} st {} certified", self.iterations, stage);
                     if stage < self.p && rebinds <= MAX_REBINDS + 1 && self.rebind(stage, rebinds) {
                         // Its damping changed with the rows that bind: search the stage again.
                         rebinds += 1;
+                        trace!("  it {} st {} rebind {}", self.iterations, stage, rebinds);
                         self.unfreeze_from(stage);
                         self.pending = self.pending.then(Pending::Many);
                         continue 'search;
@@ -866,6 +950,7 @@ impl Hqp {
                     break;
                 }
                 Some(t) => {
+                    trace!("  it {} recheck refused stage {}", self.iterations, t);
                     self.restarts += 1;
                     self.restricted = false;
                     self.just_removed = usize::MAX;
@@ -876,6 +961,12 @@ impl Hqp {
                 }
             }
         }
+        trace!(
+            "end |x| {:.4} ranks {:?} damping {:?}",
+            dot(&self.x[..n], &self.x[..n]).sqrt(),
+            &self.rank[..self.p],
+            (0..self.p).map(|k| (self.damping_of(k), self.dlen[k])).collect::<Vec<_>>()
+        );
         self.stage = self.p + 1;
         self.warm_valid = true;
         self.status
@@ -930,8 +1021,9 @@ impl Hqp {
         }
     }
 
-    /// Level k's damping rows `η v_i`: v_i an orthonormal basis (modified Gram–Schmidt, twice)
-    /// of the level's equality rows projected onto the null space of the rows of the levels
+    /// Level k's damping rows `η v_i`: v_i an orthonormal basis (modified Gram–Schmidt; a
+    /// second pass for a row whose first one left less than 1/√2 of its norm, the DGKS
+    /// criterion, which keeps the basis orthogonal to rounding) of the level's equality rows projected onto the null space of the rows of the levels
     /// above that bind (`binds`: equalities, and active rows that an objective at or above
     /// level k needs), so that the level's least squares is damped in its own coordinates — the
     /// freedom the levels above leave it, kinematic and algorithmic singularities alike. Rows
@@ -956,11 +1048,16 @@ impl Hqp {
             for (vc, ac) in v.iter_mut().zip(&self.a[j * s..j * s + n]) {
                 *vc = ac * inv;
             }
-            for _ in 0..2 {
+            // A second pass only where the first cancelled most of the row (the DGKS
+            // criterion: orthogonal to rounding after at most two).
+            for pass in 0..2 {
                 for i in 0..nq {
                     let u = &head[i * s..i * s + n];
                     let f = dot(u, v);
                     axpy(v, -f, u);
+                }
+                if pass == 0 && dot(v, v) > 0.5 {
+                    break;
                 }
             }
             let nv = dot(v, v).sqrt();
@@ -982,7 +1079,7 @@ impl Hqp {
             for (vc, ac) in v.iter_mut().zip(&head[j * s..j * s + n]) {
                 *vc = ac * inv;
             }
-            for _ in 0..2 {
+            for pass in 0..2 {
                 for i in 0..nq {
                     let u = &self.zbuf[i * s..i * s + n];
                     let f = dot(u, v);
@@ -993,6 +1090,9 @@ impl Hqp {
                     let f = dot(u, v);
                     axpy(v, -f, u);
                 }
+                if pass == 0 && dot(v, v) > 0.5 {
+                    break;
+                }
             }
             let nv = dot(v, v).sqrt();
             if !(nv > self.settings.rank_tol) {
@@ -1002,6 +1102,7 @@ impl Hqp {
             next += 1;
         }
         self.dlen[k] = next - start;
+        trace!("  damping of level {k}: {nq} binding rows above, {} rows", next - start);
         // Scale to η (the basis is used unscaled while it is built).
         for i in start..next {
             let d = self.drow0 + i;
@@ -1081,12 +1182,27 @@ impl Hqp {
         d..d + self.dlen[k]
     }
 
+    /// Inactive rows violated at x (`at_x`: the previous solution at the start of a solve) or at
+    /// the primal `xp`.
+    fn violated_count(&self, at_x: bool) -> usize {
+        let v = if at_x { &self.x } else { &self.xp };
+        (0..self.level_start[self.p])
+            .filter(|&j| {
+                self.state[j] == RowState::Inactive && !self.unbounded(j) && {
+                    let r = self.dot_row(j, v);
+                    r < self.lo[j] - self.tol_bound(j, self.lo[j])
+                        || r > self.hi[j] + self.tol_bound(j, self.hi[j])
+                }
+            })
+            .count()
+    }
+
     /// Inactive rows of levels k0..k1 violated at x enter on their violated side; returns
     /// whether any did.
     fn activate_violated(&mut self, k0: usize, k1: usize) -> bool {
         let mut any = false;
         for j in self.level_start[k0]..self.level_start[k1] {
-            if self.state[j] == RowState::Inactive {
+            if self.state[j] == RowState::Inactive && !self.unbounded(j) {
                 let v = self.dot_row(j, &self.x);
                 if v < self.lo[j] - self.tol_bound(j, self.lo[j]) {
                     self.activate(j, RowState::Lower);
@@ -1104,6 +1220,15 @@ impl Hqp {
     /// beyond its other bound).
     fn remove(&mut self, j: usize, stage: usize) {
         let v = self.dot_row(j, &self.x);
+        trace!(
+            "  it {} st {} REMOVE {} (L{}) {:?} restricted {}",
+            self.iterations,
+            stage,
+            j,
+            self.level_of(j),
+            self.state[j],
+            self.restricted
+        );
         self.state[j] = match self.state[j] {
             RowState::Upper if v < self.lo[j] - self.tol_bound(j, self.lo[j]) => RowState::Lower,
             RowState::Lower if v > self.hi[j] + self.tol_bound(j, self.hi[j]) => RowState::Upper,
@@ -1261,6 +1386,15 @@ impl Hqp {
         self.frozen_by[j] != UNFROZEN && usize::from(self.frozen_by[j]) < k
     }
 
+    /// Take `from`'s warm start (active set and binding rows), for replaying a solve.
+    #[doc(hidden)]
+    pub fn copy_warm_state(&mut self, from: &Hqp) {
+        self.state.clone_from(&from.state);
+        self.bind_at.clone_from(&from.bind_at);
+        self.x.clone_from(&from.x);
+        self.warm_valid = from.warm_valid;
+    }
+
     /// Rebuild the decomposition and the primal of the current active set, as after a solve
     /// (for benchmarks: the cost of one factorisation).
     #[doc(hidden)]
@@ -1274,6 +1408,14 @@ impl Hqp {
     }
 
     fn activate(&mut self, j: usize, side: RowState) {
+        trace!(
+            "  it {} st {} add {} (L{}) {:?}",
+            self.iterations,
+            self.stage,
+            j,
+            self.level_of(j),
+            side
+        );
         self.pending = self.pending.then(Pending::One(j, true));
         self.state[j] = side;
         self.target[j] = if side == RowState::Lower { self.lo[j] } else { self.hi[j] };
@@ -1296,7 +1438,7 @@ impl Hqp {
         let last = self.level_start[(reach + 1).min(self.p)];
         let mut best: Option<(usize, RowState, f64)> = None;
         for j in 0..last {
-            if self.state[j] != RowState::Inactive {
+            if self.state[j] != RowState::Inactive || self.unbounded(j) {
                 continue;
             }
             let delta = self.dot_row(j, &self.dir);

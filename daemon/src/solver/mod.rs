@@ -39,7 +39,9 @@
 //! block is the remaining basis itself, times w, so L = w I and its primal and multipliers take
 //! one pass of Y each.
 //!
-//! A solve starts from the previous active set (warm) and decomposes once. Each later change
+//! A solve starts from the previous active set (warm) and decomposes once; its start point is
+//! that set's primal, or the previous solution where that primal has exploded (a level near
+//! a singular configuration; see [`Hqp::solve`]). Each later change
 //! is an update: a row that does not raise its level's rank only rebuilds that level's W;
 //! otherwise the decomposition is rolled back to the changed pivot step (the reflectors of the
 //! later columns undone on the rows below) and refactored from there, so the levels above the
@@ -57,6 +59,8 @@
 mod hcod;
 pub mod problems;
 
+#[cfg(feature = "solver-trace")]
+pub use hcod::set_trace;
 pub use hcod::{Capacity, Hqp, RowState, Settings, SetupError, SolveStatus};
 
 #[cfg(test)]
