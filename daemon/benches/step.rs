@@ -14,7 +14,10 @@
 //!
 //! Run: `taskset -c 1 cargo bench -p hik-daemon --bench step` (pinned, one core);
 //! `HIK_STEP_SLOWEST=1` adds what the slowest 1 % of the solves did (iterations, decompositions,
-//! active-set changes) against the mean, on stderr.
+//! active-set changes) against the mean, on stderr. For diagnosis (timings then mean nothing):
+//! `HIK_STEP_REPLAY=N cargo bench -p hik-daemon --bench step --features solver-trace -- NAME`
+//! replays the first three solves of more than N iterations from their warm start with the
+//! solver's search trace on stderr.
 
 use std::hint::black_box;
 use std::time::Instant;
@@ -146,6 +149,11 @@ fn run(name: &str, wide: bool, rate: f64, extra: bool, damping: f64) {
     let mut old = Vec::new();
     // Per step: solve time (µs), iterations, decompositions, active-set changes.
     let mut solves: Vec<(f64, usize, usize, usize)> = Vec::with_capacity(STEPS);
+    #[cfg(feature = "solver-trace")]
+    let replay: Option<usize> =
+        std::env::var("HIK_STEP_REPLAY").ok().map(|v| v.parse().expect("HIK_STEP_REPLAY: a count"));
+    #[cfg(feature = "solver-trace")]
+    let mut replayed = 0;
     for k in 0..(STEPS + 500) as u64 {
         let t = k as f64 * dt;
         // The target moves every cycle, as a streamed trajectory would: a new task per cycle.
@@ -155,8 +163,18 @@ fn run(name: &str, wide: bool, rate: f64, extra: bool, damping: f64) {
         }
         state.sequence = k;
         cycle.on_joint_state(&state, k);
+        #[cfg(feature = "solver-trace")]
+        let pre = replay.map(|_| cycle.controller().solver().clone());
         let t0 = Instant::now();
         black_box(cycle.step(k, t, false, &mut cmd));
+        #[cfg(feature = "solver-trace")]
+        if let (Some(limit), Some(pre)) = (replay, &pre) {
+            let h = cycle.controller().solver();
+            if h.iterations() > limit && replayed < 3 {
+                replayed += 1;
+                replay_traced(k, h, pre);
+            }
+        }
         let us = t0.elapsed().as_secs_f64() * 1e6;
         for (p, v) in state.position[..nq].iter_mut().zip(&cmd.velocity) {
             *p += v * dt;
@@ -204,6 +222,20 @@ fn run(name: &str, wide: bool, rate: f64, extra: bool, damping: f64) {
         percentile(tasks, 0.99),
         percentile(solve, 0.99),
     );
+}
+
+/// Solve step `k`'s problem (the rows of `h`, after its solve) again from the warm start it had
+/// (`pre`, the solver before the step), with the search trace on stderr.
+#[cfg(feature = "solver-trace")]
+fn replay_traced(k: u64, h: &hik_daemon::solver::Hqp, pre: &hik_daemon::solver::Hqp) {
+    let mut r = h.clone();
+    r.copy_warm_state(pre);
+    eprintln!("=== step {k}: {} iterations, {} changes; replayed:", h.iterations(), h.changes());
+    hik_daemon::solver::set_trace(true);
+    let status = r.solve();
+    hik_daemon::solver::set_trace(false);
+    let rows: Vec<usize> = (0..r.levels()).map(|l| r.level_rows(l).len()).collect();
+    eprintln!("=== {} iterations, {status:?}; rows per level {rows:?}", r.iterations());
 }
 
 /// What the slowest 1 % of the solves did, against all of them (`HIK_STEP_SLOWEST=1`, on

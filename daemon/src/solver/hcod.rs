@@ -1386,7 +1386,8 @@ impl Hqp {
         self.frozen_by[j] != UNFROZEN && usize::from(self.frozen_by[j]) < k
     }
 
-    /// Take `from`'s warm start (active set and binding rows), for replaying a solve.
+    /// Take `from`'s warm start (active set, binding rows and previous solution), to replay a
+    /// solve (the step benchmark's `HIK_STEP_REPLAY`).
     #[doc(hidden)]
     pub fn copy_warm_state(&mut self, from: &Hqp) {
         self.state.clone_from(&from.state);
