@@ -297,8 +297,9 @@ impl CollisionModel {
     }
 
     /// Distances of every pair at the kinematics' current configuration, activity with
-    /// hysteresis, and the row slots (kept by pairs that stay active, free slots to the
-    /// new ones nearest as their dampers see them: a fading end contact by its raised distance). Allocates nothing.
+    /// hysteresis, and the row slots (kept by pairs that stay active, free slots to the new
+    /// ones nearest as their dampers see them: a fading end contact by its raised distance).
+    /// Allocates nothing.
     pub fn update(&mut self, kin: &Kinematics) -> CollisionCounts {
         for ((w, b), sph) in self.world.iter_mut().zip(&self.bodies).zip(&mut self.spheres) {
             *w = b.local.transformed(kin.link_pose(b.link));
@@ -366,6 +367,16 @@ impl CollisionModel {
         if item < self.pairs.len() { &self.pairs[item].params } else { &self.obstacle_params }
     }
 
+    /// The slot whose contact its damper sees farthest, and that distance (with every slot
+    /// taken; `usize::MAX` and −∞ with none).
+    fn farthest_holder(&self) -> (usize, f64) {
+        self.slot_item
+            .iter()
+            .enumerate()
+            .map(|(s, &it)| (s, self.status[it as usize].seen_distance))
+            .fold((usize::MAX, f64::NEG_INFINITY), |a, b| if b.1 > a.1 { b } else { a })
+    }
+
     fn assign_slots(&mut self) {
         // Slots of pairs that stay active are kept; the others are freed.
         for s in 0..self.slot_item.len() {
@@ -385,14 +396,7 @@ impl CollisionModel {
         // New active pairs, nearest first. With every slot taken, only those nearer than the
         // farthest holder can get one (a replacement only brings the farthest nearer).
         let full = self.slot_item.iter().all(|&i| i != NO_ITEM);
-        let far_held = if full {
-            self.slot_item
-                .iter()
-                .map(|&i| self.status[i as usize].seen_distance)
-                .fold(f64::NEG_INFINITY, f64::max)
-        } else {
-            f64::INFINITY
-        };
+        let far_held = if full { self.farthest_holder().1 } else { f64::INFINITY };
         self.candidates.clear();
         let mut counts = CollisionCounts::default();
         for (i, st) in self.status.iter().enumerate() {
@@ -423,12 +427,7 @@ impl CollisionModel {
                 Some(free)
             } else {
                 // All slots taken: replace the farthest holder if this pair is nearer.
-                let (s, far) = self
-                    .slot_item
-                    .iter()
-                    .enumerate()
-                    .map(|(s, &it)| (s, self.status[it as usize].seen_distance))
-                    .fold((usize::MAX, f64::NEG_INFINITY), |a, b| if b.1 > a.1 { b } else { a });
+                let (s, far) = self.farthest_holder();
                 if s == usize::MAX || far <= d {
                     // Candidates come nearest first: no later one can replace either.
                     break;

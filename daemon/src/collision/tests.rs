@@ -281,7 +281,6 @@ mod rows {
             assert!(st.seen_distance >= st.distance);
             assert!(st.seen_distance <= d[4], "contact {k} of pair {i} holds a slot");
         }
-
         let slots: Vec<_> = held.iter().map(|&(i, k)| m.pair_contact(i, k).slot).collect();
         m.update(&kin);
         let again: Vec<_> = held.iter().map(|&(i, k)| m.pair_contact(i, k).slot).collect();
