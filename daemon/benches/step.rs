@@ -12,9 +12,11 @@
 //!   and a gaze task below (the stack of `hikctl bench`); `…, exact` the same with the client
 //!   levels never damped (`control.task-damping = 0`).
 //!
-//! Run: `taskset -c 1 cargo bench -p hik-daemon --bench step` (pinned, one core);
-//! `HIK_STEP_SLOWEST=1` adds what the slowest 1 % of the solves did (iterations, decompositions,
-//! active-set changes) against the mean, on stderr. For diagnosis (timings then mean nothing):
+//! Run: `taskset -c 1 cargo bench -p hik-daemon --bench step` (pinned, one core; `-- NAME` runs
+//! the scenarios whose names contain NAME, `-- =NAME` only the one named so);
+//! `HIK_STEP_P50=1` adds each stage's p50 on stderr; `HIK_STEP_SLOWEST=1` what the slowest 1 %
+//! of the solves did (iterations, decompositions, active-set changes) against the mean, on
+//! stderr. For diagnosis (timings then mean nothing):
 //! `HIK_STEP_REPLAY=N cargo bench -p hik-daemon --bench step --features solver-trace -- NAME`
 //! replays the first three solves of more than N iterations from their warm start with the
 //! solver's search trace on stderr.
@@ -207,6 +209,15 @@ fn run(name: &str, wide: bool, rate: f64, extra: bool, damping: f64) {
     }
     let n = total.len() as f64;
     let [kin, col, tasks, solve] = &mut stages;
+    if std::env::var_os("HIK_STEP_P50").is_some() {
+        eprintln!(
+            "{name}: stage p50 (µs): kinematics {:.2}, collision {:.2}, tasks {:.2}, solve {:.2}",
+            percentile(kin, 0.5),
+            percentile(col, 0.5),
+            percentile(tasks, 0.5),
+            percentile(solve, 0.5)
+        );
+    }
     println!(
         "| {name:<22} | {:>6.1} | {:>6.1} | {:>6.1} | {:>7.1} | {:>7.1} | {:>5.1} | {:>5.2} | {:>4} | {:>5.1} {:>5.1} {:>5.1} {:>6.1} |",
         percentile(&mut total, 0.5),
@@ -258,7 +269,13 @@ fn slowest(name: &str, solves: &mut [(f64, usize, usize, usize)]) {
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).filter(|a| !a.starts_with("--")).collect();
-    let filter = |name: &str| args.is_empty() || args.iter().any(|a| name.contains(a.as_str()));
+    // A name runs the scenarios whose names contain it; `=NAME` only the one named so.
+    let filter = |name: &str| {
+        args.is_empty()
+            || args
+                .iter()
+                .any(|a| a.strip_prefix('=').map_or(name.contains(a.as_str()), |e| e == name))
+    };
     println!(
         "| {:<22} | {:>6} | {:>6} | {:>6} | {:>7} | {:>7} | {:>5} | {:>5} | {:>4} | {:^24} |",
         "step (µs), 18 DoF",

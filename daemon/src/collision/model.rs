@@ -258,8 +258,13 @@ impl CollisionModel {
         if !obstacles.iter().all(Obstacle::is_valid) {
             return Err(ObstacleError::Invalid);
         }
+        let gone = obstacles.len()..self.obstacles.len();
         self.obstacles.clear();
         self.obstacles.extend_from_slice(obstacles);
+        // The slots left empty are reset here, once (updates visit only the filled ones).
+        for o in gone {
+            self.forget_obstacle(o);
+        }
         Ok(())
     }
 
@@ -306,6 +311,8 @@ impl CollisionModel {
             *sph = ((w.a + w.b) * 0.5, 0.5 * (w.b - w.a).norm() + w.radius);
         }
         let np = self.pairs.len();
+        self.candidates.clear();
+        let mut counts = CollisionCounts::default();
         for (i, p) in self.pairs.iter().enumerate() {
             let st = &mut self.status[i * CONTACTS..(i + 1) * CONTACTS];
             let (s1, s2) =
@@ -313,6 +320,7 @@ impl CollisionModel {
             let bound = (s1.0 - s2.0).norm() - s1.1 - s2.1;
             if bound > p.params.influence_distance + p.params.hysteresis {
                 st.iter_mut().for_each(|c| far(c, bound));
+                count(&mut counts, &mut self.candidates, st, i * CONTACTS, &p.params);
                 continue;
             }
             let (w1, w2) = (&self.world[usize::from(p.first)], &self.world[usize::from(p.second)]);
@@ -320,23 +328,20 @@ impl CollisionModel {
             refresh(&mut st[0], capsule_distance(w1, w2, hint.as_ref()), &p.params);
             let ends = overlap_on(w1, &w2.a, &w2.b);
             refresh_ends(st, w1, ends, &p.params, |c, h| capsule_distance(c, w2, h));
+            count(&mut counts, &mut self.candidates, st, i * CONTACTS, &p.params);
         }
-        let no = self.obstacles.len();
         for b in 0..self.bodies.len() {
-            for o in 0..self.max_obstacles {
+            // Slots beyond the list hold reset contacts (see `set_obstacles`).
+            for (o, ob) in self.obstacles.iter().enumerate() {
                 let base = (np + b * self.max_obstacles + o) * CONTACTS;
                 let st = &mut self.status[base..base + CONTACTS];
-                if o >= no {
-                    st.fill(PairStatus::new());
-                    continue;
-                }
-                let ob = &self.obstacles[o];
                 let bound = (self.spheres[b].0 - ob.pose.translation.vector).norm()
                     - self.spheres[b].1
                     - ob.bounding_radius();
                 let pp = &self.obstacle_params;
                 if bound > pp.influence_distance + pp.hysteresis {
                     st.iter_mut().for_each(|c| far(c, bound));
+                    count(&mut counts, &mut self.candidates, st, base, pp);
                     continue;
                 }
                 let w = &self.world[b];
@@ -356,15 +361,11 @@ impl CollisionModel {
                     // Feed-forward: the obstacle's own approach speed along n.
                     c.lower -= c.proximity.normal.dot(&ob.velocity_at(&c.proximity.p2));
                 }
+                count(&mut counts, &mut self.candidates, st, base, pp);
             }
         }
-        self.assign_slots();
+        self.assign_slots(counts);
         self.counts
-    }
-
-    fn params_of(&self, contact: usize) -> &DamperParams {
-        let item = contact / CONTACTS;
-        if item < self.pairs.len() { &self.pairs[item].params } else { &self.obstacle_params }
     }
 
     /// The slot whose contact its damper sees farthest, and that distance (with every slot
@@ -377,44 +378,28 @@ impl CollisionModel {
             .fold((usize::MAX, f64::NEG_INFINITY), |a, b| if b.1 > a.1 { b } else { a })
     }
 
-    fn assign_slots(&mut self) {
-        // Slots of pairs that stay active are kept; the others are freed.
+    /// `counts`: the pair counts and active contacts of this update; `candidates`: its active
+    /// contacts without a slot last cycle (see [`count`]).
+    fn assign_slots(&mut self, mut counts: CollisionCounts) {
+        // Slots of pairs that stay active are kept; the others are freed. (Only the contacts
+        // in `slot_item` can carry a slot from the last cycle.)
         for s in 0..self.slot_item.len() {
             let item = self.slot_item[s];
-            if item != NO_ITEM && !self.status[item as usize].active {
-                self.slot_item[s] = NO_ITEM;
+            if item == NO_ITEM {
+                continue;
             }
-        }
-        for st in &mut self.status {
-            st.slot = None;
-        }
-        for (s, &item) in self.slot_item.iter().enumerate() {
-            if item != NO_ITEM {
-                self.status[item as usize].slot = Some(s as u16);
+            let st = &mut self.status[item as usize];
+            st.slot = if st.active { Some(s as u16) } else { None };
+            if !st.active {
+                self.slot_item[s] = NO_ITEM;
             }
         }
         // New active pairs, nearest first. With every slot taken, only those nearer than the
         // farthest holder can get one (a replacement only brings the farthest nearer).
         let full = self.slot_item.iter().all(|&i| i != NO_ITEM);
-        let far_held = if full { self.farthest_holder().1 } else { f64::INFINITY };
-        self.candidates.clear();
-        let mut counts = CollisionCounts::default();
-        for (i, st) in self.status.iter().enumerate() {
-            if st.active {
-                counts.active += 1;
-                if st.slot.is_none() && st.seen_distance < far_held {
-                    self.candidates.push((st.seen_distance, i as u32));
-                }
-            }
-        }
-        // Pair counts from the minimisers.
-        for (i, st) in self.status.iter().enumerate().step_by(CONTACTS) {
-            if st.distance < 0.0 {
-                counts.penetrating += 1;
-            }
-            if st.distance < self.params_of(i).safety_distance {
-                counts.below_safety += 1;
-            }
+        if full {
+            let far_held = self.farthest_holder().1;
+            self.candidates.retain(|c| c.0 < far_held);
         }
         self.candidates.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
         let mut free = 0usize;
@@ -516,7 +501,7 @@ fn refresh_ends(
     let d = c1.b - c1.a;
     let len = d.norm();
     let (Some((lo, hi)), true) = (ends, len > 0.0) else {
-        st[1..].fill(PairStatus::new());
+        st[1..].iter_mut().for_each(clear);
         return;
     };
     let mut s_min = ((st[0].proximity.p1 - c1.a).dot(&d) / (len * len)).clamp(0.0, 1.0);
@@ -531,7 +516,7 @@ fn refresh_ends(
     }
     for (c, s) in [(1, lo), (2, hi)] {
         if !end_is_distinct(c, s, s_min, (lo, hi), len) {
-            st[c] = PairStatus::new();
+            clear(&mut st[c]);
             continue;
         }
         let hint = st[c].hint.then_some(st[c].proximity.normal);
@@ -574,6 +559,41 @@ pub fn capsule_contacts(c1: &Capsule, c2: &Capsule) -> [Option<(f64, Proximity)>
         }
     }
     out
+}
+
+/// Adds the contacts `st` of one item (`first`: its first contact's index) to the counts of
+/// an update: pair counts from the minimiser, activity, and the active contacts that held no
+/// slot in the last cycle as slot candidates (by the distance their dampers see).
+fn count(
+    counts: &mut CollisionCounts,
+    candidates: &mut Vec<(f64, u32)>,
+    st: &[PairStatus],
+    first: usize,
+    params: &DamperParams,
+) {
+    if st[0].distance < 0.0 {
+        counts.penetrating += 1;
+    }
+    if st[0].distance < params.safety_distance {
+        counts.below_safety += 1;
+    }
+    for (c, s) in st.iter().enumerate() {
+        if s.active {
+            counts.active += 1;
+            if s.slot.is_none() {
+                candidates.push((s.seen_distance, (first + c) as u32));
+            }
+        }
+    }
+}
+
+/// A contact that does not exist this cycle (no obstacle in its slot, or an end contact that
+/// is not one of its own): reset, written only when it was set (the status is most of the
+/// model's memory: writing every empty contact every cycle cost more than measuring).
+fn clear(st: &mut PairStatus) {
+    if st.distance != f64::INFINITY || st.active || st.hint {
+        *st = PairStatus::new();
+    }
 }
 
 /// A pair the broad phase found beyond its influence: no row, no normal to keep.
