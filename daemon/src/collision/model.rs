@@ -501,7 +501,7 @@ fn refresh_ends(
     let d = c1.b - c1.a;
     let len = d.norm();
     let (Some((lo, hi)), true) = (ends, len > 0.0) else {
-        st[1..].iter_mut().for_each(clear);
+        st[1..].fill(PairStatus::new());
         return;
     };
     let mut s_min = ((st[0].proximity.p1 - c1.a).dot(&d) / (len * len)).clamp(0.0, 1.0);
@@ -516,7 +516,7 @@ fn refresh_ends(
     }
     for (c, s) in [(1, lo), (2, hi)] {
         if !end_is_distinct(c, s, s_min, (lo, hi), len) {
-            clear(&mut st[c]);
+            st[c] = PairStatus::new();
             continue;
         }
         let hint = st[c].hint.then_some(st[c].proximity.normal);
@@ -584,15 +584,6 @@ fn count(
                 candidates.push((s.seen_distance, (first + c) as u32));
             }
         }
-    }
-}
-
-/// A contact that does not exist this cycle (no obstacle in its slot, or an end contact that
-/// is not one of its own): reset, written only when it was set (the status is most of the
-/// model's memory: writing every empty contact every cycle cost more than measuring).
-fn clear(st: &mut PairStatus) {
-    if st.distance != f64::INFINITY || st.active || st.hint {
-        *st = PairStatus::new();
     }
 }
 

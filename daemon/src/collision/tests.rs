@@ -248,6 +248,42 @@ mod rows {
         assert_eq!(m.set_obstacles(&[o, o]), Err(ObstacleError::TooMany));
     }
 
+    /// An obstacle dropped from the list (the list shrinks): its contacts are reset and its rows
+    /// freed, and the model counts as one that never saw it (the updates visit only the
+    /// obstacles in the list; `set_obstacles` resets the slots left empty).
+    #[test]
+    fn a_dropped_obstacle_leaves_no_contact_and_no_row() {
+        let robot = loaded();
+        let mut kin = robot.kinematics.clone();
+        kin.update(&vec![0.0; kin.nq()]);
+        let p = DamperParams { influence_distance: 10.0, ..DamperParams::default() };
+        let model = || CollisionModel::new(setup::bodies(&robot), Vec::new(), 2, p, 64);
+        let sphere = |x: f64| {
+            Obstacle::fixed(
+                Shape::Sphere { radius: 0.05 },
+                nalgebra::IsometryMatrix3::translation(x, 0.0, 0.3),
+            )
+        };
+        let (kept, dropped) = (sphere(0.6), sphere(0.4));
+        let mut m = model();
+        m.set_obstacles(&[kept, dropped]).expect("obstacles");
+        m.update(&kin);
+        let nb = m.bodies().len();
+        assert!((0..nb).any(|b| m.obstacle_status(b, 1).slot.is_some()), "the second has rows");
+        m.set_obstacles(&[kept]).expect("obstacles");
+        let counts = m.update(&kin);
+        for b in 0..nb {
+            for c in 0..CONTACTS {
+                let st = m.obstacle_contact(b, 1, c);
+                assert!(st.distance == f64::INFINITY && !st.active && st.slot.is_none());
+            }
+        }
+        let mut fresh = model();
+        fresh.set_obstacles(&[kept]).expect("obstacles");
+        assert_eq!(counts, fresh.update(&kin));
+        assert_eq!(m.min_distances(), fresh.min_distances());
+    }
+
     #[test]
     fn slots_go_to_the_nearest_pairs_and_stay() {
         let robot = loaded();
