@@ -66,7 +66,8 @@ fn distances_and_rows_allocate_nothing() {
         let mut sum = 0.0;
         for c in 0..1000 {
             kin.update(&qs[c % qs.len()]);
-            m.set_obstacles(&obstacles(c)).expect("obstacles");
+            // One to three obstacles: the list grows and shrinks (emptied slots are reset).
+            m.set_obstacles(&obstacles(c)[..1 + c % 3]).expect("obstacles");
             let counts = m.update(&kin);
             m.write_rows(&kin, &mut rows, &mut lo, &mut hi);
             sum += rows[c % rows.len()] + f64::from(counts.rows) + lo[c % slots].max(-1e3);
