@@ -86,6 +86,16 @@ pub enum ConfigErrorKind {
         /// The URDF's value.
         urdf: f64,
     },
+    /// An acceleration or jerk override above the imported file's value for the joint.
+    #[error("{what} {value} widens the imported limit {imported}; overrides may only tighten")]
+    WidensImported {
+        /// "acceleration" or "jerk".
+        what: &'static str,
+        /// The override.
+        value: f64,
+        /// The imported value.
+        imported: f64,
+    },
     /// Lower bound not below upper bound after overrides.
     #[error("lower limit {lower} is not below upper limit {upper}")]
     EmptyRange {
@@ -104,6 +114,9 @@ pub enum ConfigErrorKind {
         /// The URDF's value.
         velocity: f64,
     },
+    /// A key this version reads but cannot honour.
+    #[error("{0}")]
+    Unsupported(String),
     /// A URDF reference that cannot be used.
     #[error("{0}")]
     Urdf(String),

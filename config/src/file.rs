@@ -16,9 +16,17 @@
 //! [robot.locked]                        # movable joints held still [rad | m]
 //! head_1_joint = 0.0
 //!
+//! joint-limits = "joint_limits.yaml"   # MoveIt / ros2_control limits to import (optional)
+//!
+//! [robot.default-limits]                # for joints without their own (optional)
+//! acceleration = 10.0                   # [rad/s² | m/s²]
+//! jerk = 5000.0                         # [rad/s³ | m/s³]; none: no jerk limit
+//!
 //! [robot.limits.arm_left_4_joint]       # tighten URDF limits [rad | m, rad/s | m/s]
 //! lower = -2.0
 //! velocity = 1.0
+//! acceleration = 8.0                    # [rad/s² | m/s²]
+//! jerk = 4000.0                         # [rad/s³ | m/s³]
 //!
 //! [[robot.capsules]]                    # segment a–b in the link frame [m], radius [m]
 //! link = "arm_left_3_link"
@@ -89,7 +97,15 @@ pub struct RobotSection {
     /// Movable joints that are not controlled, held at these positions [rad or m].
     /// Movable joints neither controlled nor listed here are held at 0 clamped into their limits.
     pub locked: BTreeMap<String, f64>,
-    /// Per-joint limit overrides; they may only tighten the URDF's limits.
+    /// A MoveIt / ros2_control `joint_limits.yaml` (path relative to this file) whose
+    /// velocity, acceleration and jerk limits apply to the controlled joints it names; it may
+    /// only tighten the URDF's velocity limits (see [`crate::limits`]).
+    pub joint_limits: Option<String>,
+    /// Acceleration and jerk limits of joints that have none of their own (neither in
+    /// `limits` nor in `joint-limits`).
+    pub default_limits: DefaultLimits,
+    /// Per-joint limit overrides; they may only tighten the URDF's limits (and the imported
+    /// `joint-limits`).
     pub limits: BTreeMap<String, LimitOverride>,
     /// Collision capsules, each fixed in a link frame.
     pub capsules: Vec<CapsuleEntry>,
@@ -105,6 +121,8 @@ impl Default for RobotSection {
             floating_base: false,
             capsules_from_urdf_cylinders: false,
             locked: BTreeMap::new(),
+            joint_limits: None,
+            default_limits: DefaultLimits::default(),
             limits: BTreeMap::new(),
             capsules: Vec::new(),
         }
@@ -135,6 +153,26 @@ pub struct LimitOverride {
     pub upper: Option<f64>,
     /// Velocity limit [rad/s or m/s], > 0.
     pub velocity: Option<f64>,
+    /// Acceleration limit [rad/s² or m/s²], > 0.
+    pub acceleration: Option<f64>,
+    /// Jerk limit [rad/s³ or m/s³], > 0.
+    pub jerk: Option<f64>,
+}
+
+/// `[robot.default-limits]`: acceleration and jerk limits of the joints without their own.
+///
+/// A joint with no acceleration limit from anywhere gets
+/// [`crate::limits::CONSERVATIVE_ACCELERATION`] (revolute, continuous) or
+/// [`crate::limits::CONSERVATIVE_ACCELERATION_PRISMATIC`], and `check-config` says so; a joint
+/// with no jerk limit has none.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Deserialize)]
+#[serde(default, deny_unknown_fields, rename_all = "kebab-case")]
+#[non_exhaustive]
+pub struct DefaultLimits {
+    /// Acceleration limit [rad/s² or m/s²], > 0.
+    pub acceleration: Option<f64>,
+    /// Jerk limit [rad/s³ or m/s³], > 0.
+    pub jerk: Option<f64>,
 }
 
 /// `[[robot.capsules]]`: one capsule, a segment plus a radius, fixed in a link frame.

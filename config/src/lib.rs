@@ -23,6 +23,7 @@ pub mod daemon;
 pub mod error;
 pub mod facts;
 pub mod file;
+pub mod limits;
 mod resolve;
 pub mod resolved;
 pub mod tasks;
@@ -33,7 +34,8 @@ pub use collision::{CollisionExclusion, CollisionMatrixFile};
 pub use error::{ConfigError, ConfigErrorKind, ConfigErrors};
 pub use facts::RobotFacts;
 pub use file::ConfigFile;
-pub use resolve::{MAX_RATE_HZ, MIN_RATE_HZ, resolve};
+pub use limits::{ImportedLimits, LimitOrigin};
+pub use resolve::{MAX_RATE_HZ, MIN_RATE_HZ, resolve, resolve_with_limits};
 pub use resolved::ResolvedConfig;
 
 /// Prefix of embedded robot names in `robot.urdf` and on the command line.

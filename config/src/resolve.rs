@@ -5,7 +5,14 @@ use std::collections::BTreeSet;
 use crate::error::{ConfigError, ConfigErrorKind as K, ConfigErrors};
 use crate::facts::{JointKind, RobotFacts};
 use crate::file::{ConfigFile, MimicMode};
+use crate::limits::{
+    CONSERVATIVE_ACCELERATION, CONSERVATIVE_ACCELERATION_PRISMATIC, ImportedLimits, LimitOrigin,
+};
 use crate::resolved::*;
+
+/// Why a jerk limit is refused.
+pub const JERK_UNSUPPORTED: &str = "jerk limits are not bounded by the cycle yet (acceleration \
+     limits are); remove the key, or set has_jerk_limits: false in an imported file";
 
 /// Lowest accepted control rate \[Hz\].
 pub const MIN_RATE_HZ: f64 = 1.0;
@@ -38,7 +45,28 @@ pub fn resolve(
     file_name: &str,
     facts: &RobotFacts,
 ) -> Result<ResolvedConfig, ConfigErrors> {
+    resolve_with_limits(file, file_name, facts, None)
+}
+
+/// [`resolve`] with the file that `robot.joint-limits` names, already read
+/// ([`ImportedLimits::from_yaml`]).
+///
+/// # Errors
+/// As [`resolve`]; also `robot.joint-limits` set but `imported` None, and imported limits
+/// that widen the URDF's (reported in the imported file, at the joint's key).
+pub fn resolve_with_limits(
+    file: &ConfigFile,
+    file_name: &str,
+    facts: &RobotFacts,
+    imported: Option<&ImportedLimits>,
+) -> Result<ResolvedConfig, ConfigErrors> {
     let mut s = Sink { file: file_name, errors: Vec::new() };
+    if file.robot.joint_limits.is_some() && imported.is_none() {
+        s.push(
+            "robot.joint-limits",
+            K::Io("the file was not read (hik_daemon::setup::load reads it)".into()),
+        );
+    }
     let rate = file.rate_hz;
     if !(rate.is_finite() && (MIN_RATE_HZ..=MAX_RATE_HZ).contains(&rate)) {
         s.push(
@@ -99,7 +127,8 @@ pub fn resolve(
         }
     }
 
-    // Limits: URDF, then overrides.
+    // Limits: URDF, then the imported file, then overrides (each may only tighten), then
+    // defaults for the acceleration and jerk limits still missing.
     let mut limits: Vec<JointLimits> = controlled
         .iter()
         .map(|&j| {
@@ -109,9 +138,44 @@ pub fn resolve(
             } else {
                 (l.lower, l.upper)
             };
-            JointLimits { lower, upper, velocity: l.velocity }
+            JointLimits {
+                lower,
+                upper,
+                velocity: l.velocity,
+                acceleration: f64::NAN,
+                jerk: f64::NAN,
+            }
         })
         .collect();
+    let mut accel_from = vec![LimitOrigin::Conservative; controlled.len()];
+    let mut jerk_from = vec![LimitOrigin::None; controlled.len()];
+    if let Some(imp) = imported {
+        let mut is = Sink { file: &imp.file, errors: Vec::new() };
+        for (c, &j) in controlled.iter().enumerate() {
+            let jf = &facts.joints[j];
+            let Some(y) = imp.joints.get(&jf.name) else { continue };
+            let lim = &mut limits[c];
+            if let Some(v) = y.velocity {
+                if lim.velocity > 0.0 && v > lim.velocity {
+                    is.push(
+                        format!("joint_limits.{}.max_velocity", jf.name),
+                        K::WidensLimit { what: "velocity", value: v, urdf: lim.velocity },
+                    );
+                } else {
+                    lim.velocity = v;
+                }
+            }
+            if let Some(v) = y.acceleration {
+                lim.acceleration = v;
+                accel_from[c] = LimitOrigin::Imported;
+            }
+            if let Some(v) = y.jerk {
+                lim.jerk = v;
+                jerk_from[c] = LimitOrigin::Imported;
+            }
+        }
+        s.errors.extend(is.errors);
+    }
     for (name, o) in &r.limits {
         let key = format!("robot.limits.{name}");
         let Some(j) = find_joint(&mut s, key.clone(), name) else {
@@ -174,7 +238,79 @@ pub fn resolve(
                 lim.velocity = v;
             }
         }
+        for (what, value, field, origin) in [
+            ("acceleration", o.acceleration, &mut lim.acceleration, &mut accel_from[c]),
+            ("jerk", o.jerk, &mut lim.jerk, &mut jerk_from[c]),
+        ] {
+            let Some(v) = value else { continue };
+            if !(v.is_finite() && v > 0.0) {
+                s.push(
+                    format!("{key}.{what}"),
+                    K::OutOfRange {
+                        value: v,
+                        expected: format!("a{} {what} > 0", if what == "jerk" { "" } else { "n" }),
+                    },
+                );
+            } else if *origin == LimitOrigin::Imported && v > *field {
+                s.push(
+                    format!("{key}.{what}"),
+                    K::WidensImported { what, value: v, imported: *field },
+                );
+            } else {
+                *field = v;
+                *origin = LimitOrigin::Joint;
+            }
+        }
     }
+    let d = &r.default_limits;
+    for (what, v) in [("acceleration", d.acceleration), ("jerk", d.jerk)] {
+        if let Some(v) = v.filter(|v| !(v.is_finite() && *v > 0.0)) {
+            s.push(
+                format!("robot.default-limits.{what}"),
+                K::OutOfRange {
+                    value: v,
+                    expected: format!("a{} {what} > 0", if what == "jerk" { "" } else { "n" }),
+                },
+            );
+        }
+    }
+    let valid = |v: Option<f64>| v.filter(|v| v.is_finite() && *v > 0.0);
+    for (c, &j) in controlled.iter().enumerate() {
+        let lim = &mut limits[c];
+        if accel_from[c] == LimitOrigin::Conservative {
+            if let Some(v) = valid(d.acceleration) {
+                lim.acceleration = v;
+                accel_from[c] = LimitOrigin::RobotDefault;
+            } else {
+                lim.acceleration = if facts.joints[j].kind == JointKind::Prismatic {
+                    CONSERVATIVE_ACCELERATION_PRISMATIC
+                } else {
+                    CONSERVATIVE_ACCELERATION
+                };
+            }
+        }
+        if jerk_from[c] == LimitOrigin::None {
+            if let Some(v) = valid(d.jerk) {
+                lim.jerk = v;
+                jerk_from[c] = LimitOrigin::RobotDefault;
+            } else {
+                lim.jerk = f64::INFINITY;
+            }
+        }
+    }
+    // Jerk limits are read (and shown) but the cycle does not bound jerk yet: refuse them
+    // rather than accept a limit that is not kept.
+    for (c, &j) in controlled.iter().enumerate() {
+        let name = &facts.joints[j].name;
+        let key = match jerk_from[c] {
+            LimitOrigin::None => continue,
+            LimitOrigin::Joint => format!("robot.limits.{name}.jerk"),
+            LimitOrigin::Imported => format!("robot.joint-limits: joint_limits.{name}.max_jerk"),
+            _ => "robot.default-limits.jerk".to_owned(),
+        };
+        s.push(key, K::Unsupported(JERK_UNSUPPORTED.into()));
+    }
+    s.errors.dedup();
     let mut joints = Vec::with_capacity(controlled.len());
     for (c, &j) in controlled.iter().enumerate() {
         let jf = &facts.joints[j];
@@ -195,6 +331,8 @@ pub fn resolve(
             joint: j,
             kind: jf.kind,
             limits: lim,
+            acceleration_from: accel_from[c],
+            jerk_from: jerk_from[c],
         });
     }
     if joints.is_empty() {

@@ -4,7 +4,7 @@
 use crate::facts::JointKind;
 use crate::file::MimicMode;
 
-/// Position and velocity limits of a controlled joint.
+/// Position, velocity, acceleration and jerk limits of a controlled joint.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct JointLimits {
     /// Lower position limit [rad or m]; −∞ for a continuous joint without override.
@@ -13,6 +13,24 @@ pub struct JointLimits {
     pub upper: f64,
     /// Velocity limit [rad/s or m/s], finite and > 0.
     pub velocity: f64,
+    /// Acceleration limit [rad/s² or m/s²], finite and > 0.
+    pub acceleration: f64,
+    /// Jerk limit [rad/s³ or m/s³], > 0; +∞ when none is configured.
+    pub jerk: f64,
+}
+
+impl JointLimits {
+    /// Position and velocity limits with the conservative acceleration limit of a revolute
+    /// joint ([`crate::limits::CONSERVATIVE_ACCELERATION`]) and no jerk limit.
+    pub fn with_conservative_rates(lower: f64, upper: f64, velocity: f64) -> Self {
+        Self {
+            lower,
+            upper,
+            velocity,
+            acceleration: crate::limits::CONSERVATIVE_ACCELERATION,
+            jerk: f64::INFINITY,
+        }
+    }
 }
 
 /// A joint that hik moves: one entry of q and one velocity column.
@@ -26,6 +44,10 @@ pub struct ControlledJoint {
     pub kind: JointKind,
     /// Limits after overrides.
     pub limits: JointLimits,
+    /// Where the acceleration limit came from.
+    pub acceleration_from: crate::limits::LimitOrigin,
+    /// Where the jerk limit came from ([`crate::limits::LimitOrigin::None`]: no jerk limit).
+    pub jerk_from: crate::limits::LimitOrigin,
 }
 
 /// What a coupled mimic joint follows.

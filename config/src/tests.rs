@@ -331,3 +331,89 @@ values = [0.0]
     let unknown = parse_str("[[control.task]]\nkind = \"wave\"\nlevel = 0\n", "u.toml");
     assert!(unknown.is_err(), "unknown kinds are refused");
 }
+
+/// Acceleration limits: an override, the imported file, the robot default and the marked
+/// conservative default, in that order; each later source only tightens.
+#[test]
+fn acceleration_limits_come_from_overrides_imports_defaults_or_the_conservative_value() {
+    use crate::limits::{CONSERVATIVE_ACCELERATION, ImportedLimits, LimitOrigin};
+    use crate::resolve_with_limits;
+    // Nothing configured: the conservative value, marked.
+    let f = parse_str("", "a.toml").unwrap();
+    let r = resolve(&f, "a.toml", &facts()).unwrap();
+    for j in &r.robot.joints {
+        assert_eq!(j.limits.acceleration, CONSERVATIVE_ACCELERATION);
+        assert_eq!(j.acceleration_from, LimitOrigin::Conservative);
+        assert_eq!((j.limits.jerk, j.jerk_from), (f64::INFINITY, LimitOrigin::None));
+    }
+    // A robot default for j2, an override for j1.
+    let text = "[robot]\njoint-limits = \"l.yaml\"\n[robot.default-limits]\nacceleration = 7.0\n\
+                [robot.limits.j1]\nacceleration = 3.0\n";
+    let f = parse_str(text, "b.toml").unwrap();
+    // The file named but not read: said so.
+    let e = resolve(&f, "b.toml", &facts()).expect_err("unread import").0;
+    assert_eq!(e[0].key, "robot.joint-limits");
+    // A MoveIt file: j1 imported at 4 (the override 3 tightens it), j2's limits off; the
+    // velocity tightens the URDF's; unknown keys and joints are ignored.
+    let yaml = "default_velocity_scaling_factor: 0.1\njoint_limits:\n  j1:\n    \
+                has_velocity_limits: true\n    max_velocity: 0.5\n    has_acceleration_limits: \
+                true\n    max_acceleration: 4.0\n    has_position_limits: false\n  j2:\n    \
+                has_acceleration_limits: false\n    max_acceleration: 9.0\n  finger:\n    \
+                max_acceleration: 1.0\n";
+    let imp = ImportedLimits::from_yaml(yaml, "l.yaml").unwrap();
+    let r = resolve_with_limits(&f, "b.toml", &facts(), Some(&imp)).unwrap();
+    let (j1, j2) = (&r.robot.joints[0], &r.robot.joints[1]);
+    assert_eq!((j1.limits.acceleration, j1.acceleration_from), (3.0, LimitOrigin::Joint));
+    assert_eq!(j1.limits.velocity, 0.5);
+    assert_eq!((j2.limits.acceleration, j2.acceleration_from), (7.0, LimitOrigin::RobotDefault));
+    // An override above the imported value widens it: refused at its key.
+    let f = parse_str(
+        "[robot]\njoint-limits = \"l.yaml\"\n[robot.limits.j1]\nacceleration = 5.0\n",
+        "c.toml",
+    )
+    .unwrap();
+    let e = resolve_with_limits(&f, "c.toml", &facts(), Some(&imp)).expect_err("widens").0;
+    assert_eq!(e[0].key, "robot.limits.j1.acceleration");
+    // An imported velocity above the URDF's: refused in the imported file.
+    let wide = ImportedLimits::from_yaml("joint_limits:\n  j1:\n    max_velocity: 3.0\n", "w.yaml")
+        .unwrap();
+    let f = parse_str("[robot]\njoint-limits = \"w.yaml\"\n", "d.toml").unwrap();
+    let e = resolve_with_limits(&f, "d.toml", &facts(), Some(&wide)).expect_err("widens").0;
+    assert_eq!((e[0].file.as_str(), e[0].key.as_str()), ("w.yaml", "joint_limits.j1.max_velocity"));
+    // A datasheet layout (no has_* keys) applies its values; the ros2_control nesting reads.
+    let sheet = ImportedLimits::from_yaml(
+        "robot_description_planning:\n  joint_limits:\n    j2: {max_acceleration: 2.5}\n",
+        "s.yaml",
+    )
+    .unwrap();
+    let r = resolve_with_limits(&f, "d.toml", &facts(), Some(&sheet)).unwrap();
+    assert_eq!(r.robot.joints[1].limits.acceleration, 2.5);
+    assert_eq!(r.robot.joints[1].acceleration_from, LimitOrigin::Imported);
+}
+
+#[test]
+fn bad_acceleration_values_and_jerk_limits_are_refused_with_their_key() {
+    use crate::limits::ImportedLimits;
+    let text = "[robot.default-limits]\nacceleration = -1.0\n[robot.limits.j1]\nacceleration = \
+                0.0\njerk = 100.0\n";
+    let f = parse_str(text, "e.toml").unwrap();
+    let e = resolve(&f, "e.toml", &facts()).expect_err("refused").0;
+    let keys: Vec<_> = e.iter().map(|e| e.key.as_str()).collect();
+    assert_eq!(
+        keys,
+        [
+            "robot.limits.j1.acceleration",
+            "robot.default-limits.acceleration",
+            "robot.limits.j1.jerk"
+        ]
+    );
+    // Jerk limits are not kept by the cycle yet: refused, saying so.
+    assert!(e[2].to_string().contains("jerk limits are not bounded"), "{}", e[2]);
+    // A limit in use must be a number > 0; not YAML, or no joint_limits map: an error.
+    let bad = ImportedLimits::from_yaml("joint_limits:\n  j1:\n    max_acceleration: -2\n", "b.y")
+        .expect_err("negative")
+        .0;
+    assert_eq!(bad[0].key, "joint_limits.j1.max_acceleration");
+    assert!(ImportedLimits::from_yaml("other: 1\n", "n.y").is_err());
+    assert!(ImportedLimits::from_yaml("joint_limits: [1, 2\n", "s.y").is_err());
+}

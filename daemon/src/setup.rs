@@ -2,7 +2,8 @@
 //! model. Cold path: allocates, returns rich errors.
 
 use hik_config::{
-    ConfigError, ConfigErrorKind, ConfigErrors, ConfigFile, ConfigSource, ResolvedConfig, UrdfRef,
+    ConfigError, ConfigErrorKind, ConfigErrors, ConfigFile, ConfigSource, LimitOrigin,
+    ResolvedConfig, UrdfRef,
 };
 
 use crate::model::{Kinematics, ModelSpec, RobotDescription};
@@ -49,7 +50,15 @@ pub fn load(source: &ConfigSource) -> Result<LoadedRobot, ConfigErrors> {
         })?,
         None => full,
     };
-    let config = hik_config::resolve(&file, &name, &description.facts())?;
+    let imported = match &file.robot.joint_limits {
+        None => None,
+        Some(rel) => {
+            let (text, lfile) = hik_config::read_named_file(source, "robot.joint-limits", rel)?;
+            Some(hik_config::ImportedLimits::from_yaml(&text, &lfile)?)
+        }
+    };
+    let config =
+        hik_config::resolve_with_limits(&file, &name, &description.facts(), imported.as_ref())?;
     let kinematics = Kinematics::new(&description, &ModelSpec::from_resolved(&config.robot));
     // Configured tasks: the same checks as a client's request, against the model.
     let task_errors: Vec<ConfigError> = config
@@ -123,19 +132,45 @@ impl LoadedRobot {
         );
         let _ = writeln!(
             s,
-            "  {:>3}  {:<24} {:<10} {:>9} {:>9} {:>9}",
-            "q", "joint", "type", "lower", "upper", "vel. max"
+            "  {:>3}  {:<24} {:<10} {:>9} {:>9} {:>9} {:>9} {:<12} {:>9} {:<8}",
+            "q",
+            "joint",
+            "type",
+            "lower",
+            "upper",
+            "vel. max",
+            "acc. max",
+            "(from)",
+            "jerk max",
+            "(from)"
         );
         for (i, j) in r.joints.iter().enumerate() {
             let _ = writeln!(
                 s,
-                "  {:>3}  {:<24} {:<10} {:>9.4} {:>9.4} {:>9.4}",
+                "  {:>3}  {:<24} {:<10} {:>9.4} {:>9.4} {:>9.4} {:>9.4} {:<12} {:>9.1} {:<8}",
                 i,
                 j.name,
                 j.kind.as_str(),
                 j.limits.lower,
                 j.limits.upper,
-                j.limits.velocity
+                j.limits.velocity,
+                j.limits.acceleration,
+                format!("({})", j.acceleration_from.as_str()),
+                j.limits.jerk,
+                format!("({})", j.jerk_from.as_str()),
+            );
+        }
+        let conservative =
+            r.joints.iter().filter(|j| j.acceleration_from == LimitOrigin::Conservative).count();
+        if conservative > 0 {
+            let _ = writeln!(
+                s,
+                "note: {conservative} joint(s) have no configured acceleration limit and use the \
+                 conservative default ({} rad/s², {} m/s² prismatic); set \
+                 [robot.default-limits] acceleration, [robot.limits.JOINT] acceleration or \
+                 robot.joint-limits",
+                hik_config::limits::CONSERVATIVE_ACCELERATION,
+                hik_config::limits::CONSERVATIVE_ACCELERATION_PRISMATIC
             );
         }
         if !r.followers.is_empty() {

@@ -38,7 +38,7 @@ pub const FLOATING_BASE_DOF: usize = 6;
 pub const MAX_VELOCITY_DOF: usize = MAX_DOF + FLOATING_BASE_DOF;
 
 /// Protocol version: the `/vN` suffix of every type name. Bump on any layout change.
-pub const PROTOCOL: u32 = 2;
+pub const PROTOCOL: u32 = 3;
 
 /// Largest number of client task slots (`control.max-tasks` is at most this).
 pub const MAX_TASKS: usize = 64;
@@ -140,11 +140,14 @@ pub fn decode_name(b: &[u8; NAME_LEN]) -> Option<&str> {
 
 /// [`JointState::flags`]: `base_pose` is valid (floating-base robots).
 pub const STATE_HAS_BASE_POSE: u32 = 1;
+/// [`JointState::flags`]: `velocity` is the drive's measured velocity; the daemon then bounds
+/// the next command's acceleration around it instead of around its own previous command.
+pub const STATE_VELOCITY_MEASURED: u32 = 1 << 1;
 
 /// `hik/<robot>/joint_state`: the robot's measured joint positions, from its driver.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("hik.JointState/v2")]
+#[type_name("hik.JointState/v3")]
 pub struct JointState {
     /// Sender's time of measurement \[ns, CLOCK_MONOTONIC\] (informative: staleness is judged
     /// by the daemon's own reception time).
@@ -159,7 +162,7 @@ pub struct JointState {
     pub base_pose: [f64; 7],
     /// Joint positions in the configuration's joint order \[rad | m\].
     pub position: [f64; MAX_DOF],
-    /// Joint velocities \[rad/s | m/s\] (informative).
+    /// Joint velocities \[rad/s | m/s\]; used only with [`STATE_VELOCITY_MEASURED`].
     pub velocity: [f64; MAX_DOF],
 }
 
@@ -181,7 +184,9 @@ impl JointState {
 // ---------------------------------------------------------------------------------------------
 // Command
 
-/// Zero velocity is commanded (any of the reasons below, or a solver failure).
+/// The cycle is not following the tasks (any of the reasons below, or a solver failure): it
+/// brakes to a stop within the acceleration limits ([`CMD_BRAKING`] while the velocity is
+/// not zero yet), then holds zero velocity (a category-2 stop).
 pub const CMD_HOLD: u32 = 1 << 0;
 /// The newest joint state is older than the configured number of periods.
 pub const CMD_STALE_INPUT: u32 = 1 << 1;
@@ -197,6 +202,13 @@ pub const CMD_CLAMPED: u32 = 1 << 5;
 pub const CMD_TASK_ERROR: u32 = 1 << 6;
 /// More collision pairs were active than row slots (the nearest got rows).
 pub const CMD_COLLISION_ROWS_DROPPED: u32 = 1 << 7;
+/// With [`CMD_HOLD`]: braking, the velocity is not zero yet (each joint slows by at most its
+/// acceleration limit per period); without it, the hold has reached zero velocity.
+pub const CMD_BRAKING: u32 = 1 << 8;
+/// A joint's hard limits could not all be kept (the state is one the daemon did not command:
+/// a joint past its position limit or too fast to stop before it, or a command beyond a
+/// lowered velocity limit): that joint brakes as hard as its acceleration limit allows.
+pub const CMD_LIMITS_GAVE_WAY: u32 = 1 << 9;
 
 /// Flags that mean the command is not a normal solution: hold, stale, invalid input.
 pub const CMD_NOT_OK: u32 = CMD_HOLD | CMD_STALE_INPUT | CMD_INVALID_INPUT;
@@ -204,7 +216,7 @@ pub const CMD_NOT_OK: u32 = CMD_HOLD | CMD_STALE_INPUT | CMD_INVALID_INPUT;
 /// `hik/<robot>/command`: the joint velocity command of one cycle.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("hik.Command/v2")]
+#[type_name("hik.Command/v3")]
 pub struct Command {
     /// Daemon time at the start of the cycle \[ns, CLOCK_MONOTONIC\].
     pub stamp_ns: u64,
@@ -220,11 +232,14 @@ pub struct Command {
     pub dof: u32,
     /// Cycles since the state it answers was received (0: this cycle).
     pub state_age_cycles: u32,
-    /// Velocity command \[rad/s | m/s; base: m/s then rad/s, world frame\], within the limits,
-    /// never NaN; zero on hold.
+    /// Velocity command \[rad/s | m/s; base: m/s then rad/s, world frame\], within the
+    /// velocity limits and (from one command to the next) the acceleration limits, never NaN;
+    /// on hold it ramps to zero ([`CMD_BRAKING`]) and stays there.
     pub velocity: [f64; MAX_VELOCITY_DOF],
     /// Integrated positions for position-controlled drives: the answered state's positions
-    /// plus one period of `velocity`, inside the position limits \[rad | m\].
+    /// plus one period of `velocity` (on hold: the previous command's positions plus one
+    /// period of `velocity`, so they follow the braking ramp), inside the position limits
+    /// \[rad | m\].
     pub position: [f64; MAX_DOF],
 }
 
@@ -338,7 +353,7 @@ pub const TASK_FEED_FORWARD: u32 = 1 << 2;
 /// What a task is: kind, frame, target, rows.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("hik.TaskSpec/v2")]
+#[type_name("hik.TaskSpec/v3")]
 pub struct TaskSpec {
     /// [`TaskKindCode`].
     pub kind: u32,
@@ -420,7 +435,7 @@ impl TaskSpec {
 /// `hik/<robot>/tasks` request.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("hik.TaskRequest/v2")]
+#[type_name("hik.TaskRequest/v3")]
 pub struct TaskRequest {
     /// [`TaskOp`].
     pub op: u32,
@@ -535,7 +550,7 @@ impl ResultCode {
 /// One entry of a task list.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("hik.TaskInfo/v2")]
+#[type_name("hik.TaskInfo/v3")]
 pub struct TaskInfo {
     /// Task id.
     pub id: u32,
@@ -562,7 +577,7 @@ impl TaskInfo {
 /// `hik/<robot>/tasks` response.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("hik.TaskResponse/v2")]
+#[type_name("hik.TaskResponse/v3")]
 pub struct TaskResponse {
     /// [`ResultCode`].
     pub code: u32,
@@ -619,7 +634,7 @@ impl ShapeCode {
 /// One obstacle of an [`ObstacleSet`].
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("hik.Obstacle/v2")]
+#[type_name("hik.Obstacle/v3")]
 pub struct ObstacleMsg {
     /// The publisher's id of this obstacle: a later message with the same id replaces it.
     pub id: u32,
@@ -656,7 +671,7 @@ impl ObstacleMsg {
 /// `hik/<robot>/obstacles`: obstacles to add or refresh (by id), each with a time to live.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("hik.ObstacleSet/v2")]
+#[type_name("hik.ObstacleSet/v3")]
 pub struct ObstacleSet {
     /// Sender's time \[ns, CLOCK_MONOTONIC\] (informative).
     pub stamp_ns: u64,
@@ -681,7 +696,7 @@ impl ObstacleSet {
 /// Per-task part of [`Status`].
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("hik.TaskState/v2")]
+#[type_name("hik.TaskState/v3")]
 pub struct TaskState {
     /// Task id.
     pub id: u32,
@@ -706,7 +721,7 @@ impl TaskState {
 /// Timing statistics of one quantity since start \[ns\].
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("hik.TimeStats/v2")]
+#[type_name("hik.TimeStats/v3")]
 pub struct TimeStats {
     /// Median.
     pub p50_ns: u64,
@@ -740,7 +755,7 @@ pub const RT_COMMANDING: u32 = 1 << 3;
 /// `hik/<robot>/status`, published at `daemon.status-rate-hz`.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("hik.Status/v2")]
+#[type_name("hik.Status/v3")]
 pub struct Status {
     /// Daemon time \[ns, CLOCK_MONOTONIC\].
     pub stamp_ns: u64,

@@ -142,7 +142,7 @@ fn every_message_is_dense_in_declaration_order() {
 #[test]
 fn sizes_are_pinned() {
     // The sizes a mirror (C, Python ctypes) must have at this protocol version.
-    assert_eq!(PROTOCOL, 2, "sizes below are those of protocol 2");
+    assert_eq!(PROTOCOL, 3, "sizes below are those of protocol 3 (the same as protocol 2)");
     assert_eq!(size_of::<JointState>(), 24 + 56 + 2 * 8 * MAX_DOF);
     assert_eq!(size_of::<Command>(), 40 + 8 * (MAX_VELOCITY_DOF + MAX_DOF));
     assert_eq!(

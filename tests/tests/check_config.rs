@@ -238,3 +238,33 @@ fn configured_tasks_are_checked_against_the_model() {
         "{stderr}"
     );
 }
+
+/// The Panda from ../shared with MoveIt's `joint_limits.yaml`: its acceleration limits are
+/// imported and printed with where they come from; Franka's datasheet file, which carries jerk
+/// limits, is refused with the reason (jerk limits are not kept yet).
+#[test]
+fn a_moveit_joint_limits_file_is_imported_and_printed() {
+    let Some(shared) = hik_tests::shared_or_skip("a_moveit_joint_limits_file_is_imported") else {
+        return;
+    };
+    let dir = TempDir::new("cfg-limits");
+    let urdf = shared.join("robots/example-robot-data/panda_description/urdf/panda.urdf");
+    let moveit = shared.join("robots/panda-limits/joint_limits.yaml");
+    let text = format!(
+        "[robot]\nurdf = \"{}\"\njoints = [\"panda_joint1\", \"panda_joint2\", \"panda_joint3\", \
+         \"panda_joint4\", \"panda_joint5\", \"panda_joint6\", \"panda_joint7\"]\n\
+         joint-limits = \"{}\"\n",
+        urdf.display(),
+        moveit.display()
+    );
+    let (ok, out, err) = check(&write(&dir, "panda.toml", &text));
+    assert!(ok, "{err}");
+    let line = out.lines().find(|l| l.contains("panda_joint2")).expect("joint 2 listed");
+    assert!(line.contains("1.8750") && line.contains("(imported)"), "{line}");
+    assert!(!out.contains("conservative"), "{out}");
+    let sheet = shared.join("robots/panda-limits/franka_datasheet.yaml");
+    let text = text.replace(&moveit.display().to_string(), &sheet.display().to_string());
+    let (ok, _, err) = check(&write(&dir, "sheet.toml", &text));
+    assert!(!ok);
+    assert!(err.contains("max_jerk") && err.contains("jerk limits are not bounded"), "{err}");
+}

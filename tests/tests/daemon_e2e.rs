@@ -515,7 +515,9 @@ fn the_daemon_moves_the_robot_refuses_bad_input_and_holds_on_stale_state() {
     let flagged: Vec<_> = seen.iter().filter(|c| c.flags & CMD_INVALID_INPUT != 0).collect();
     assert!(!flagged.is_empty(), "a command flagged the invalid state");
     for c in &flagged {
-        assert!(c.flags & CMD_HOLD != 0 && c.finite && c.speed_ratio == 0.0, "{c:?}");
+        // A controlled stop: braking (flagged) or stopped.
+        assert!(c.flags & CMD_HOLD != 0 && c.finite, "{c:?}");
+        assert!(c.speed_ratio == 0.0 || c.flags & CMD_BRAKING != 0, "{c:?}");
     }
 
     // Stop publishing: hold within 3 periods (by the daemon's cycle counter), then resume.
@@ -544,7 +546,8 @@ fn the_daemon_moves_the_robot_refuses_bad_input_and_holds_on_stale_state() {
         let stale = c.age > 2;
         assert_eq!(c.flags & CMD_STALE_INPUT != 0, stale, "{c:?}");
         if stale {
-            assert!(c.flags & CMD_HOLD != 0 && c.speed_ratio == 0.0, "{c:?}");
+            assert!(c.flags & CMD_HOLD != 0, "{c:?}");
+            assert!(c.speed_ratio == 0.0 || c.flags & CMD_BRAKING != 0, "{c:?}");
         }
     }
     assert!(seen.iter().any(|c| c.state_sequence > last && c.flags & CMD_NOT_OK == 0), "resumed");
@@ -824,9 +827,14 @@ fn watch_commands(
     panic!("{what}: not within {timeout:?}; last command: {last:?}");
 }
 
-/// A hold command: the flag, and zero velocity.
+/// A hold command: the flag, and zero velocity unless still braking (flagged so).
 fn is_hold(c: &Command) -> bool {
-    c.flags & CMD_HOLD != 0 && c.velocity[..c.nv as usize].iter().all(|v| *v == 0.0)
+    c.flags & CMD_HOLD != 0 && (c.flags & CMD_BRAKING != 0 || is_stopped(c))
+}
+
+/// Zero velocity on every column.
+fn is_stopped(c: &Command) -> bool {
+    c.velocity[..c.nv as usize].iter().all(|v| *v == 0.0)
 }
 
 #[test]
@@ -868,9 +876,9 @@ fn a_killed_simulator_means_a_hold_within_3_periods_and_a_new_one_resumes_contro
              commands unread",
             hold.state_age_cycles
         );
-        // Still holding a while later (nobody publishes).
+        // Still holding a while later (nobody publishes), stopped by then.
         watch_commands(&cmds, Duration::from_secs(5), "holding", check, |c| {
-            c.cycle >= hold.cycle + 100
+            c.cycle >= hold.cycle + 100 && is_stopped(c) && c.flags & CMD_BRAKING == 0
         });
     }
     let (st, err) = d.terminate();

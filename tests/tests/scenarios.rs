@@ -25,8 +25,22 @@ fn steps(r: &Trace) -> usize {
     r.t.len()
 }
 
-/// Safety, no oscillation, no chatter, a certified solve every step.
+/// Every command within the drives' velocity and acceleration limits (1e-9 relative), the
+/// first one's change from rest included.
+fn assert_drivable(r: &Trace, what: &str) {
+    let v = r.max_velocity_ratio();
+    assert!(v <= 1.0 + 1e-9, "{what}: a command at {v} × its velocity limit");
+    let (a, c, k) = r.max_acceleration_ratio();
+    assert!(
+        a <= 1.0 + 1e-9,
+        "{what}: joint {} at step {k}: {a} × its acceleration limit",
+        r.joints[c]
+    );
+}
+
+/// Safety, no oscillation, no chatter, a certified solve every step, drivable commands.
 fn assert_safe(r: &Trace, what: &str) {
+    assert_drivable(r, what);
     let (m, i) = r.min_margin();
     assert!(m >= -1e-3, "{what}: {} came {:.4} m below d_s", r.items[i].name, -m);
     assert!(r.max_crossings(CROSSING_BAND) <= 1, "{what}: d − d_s oscillates");
@@ -81,8 +95,9 @@ fn static_arm_moving_obstacle_at_every_escapable_speed() {
             escaped += 1;
         }
     }
-    // The 2014 speeds (0.1, 0.3, 0.5 m/s) and 1 m/s are below the forearm's escape speed.
-    assert!(escaped >= 4, "{escaped} escapable runs");
+    // The 2014 speeds (0.1, 0.3, 0.5 m/s) are below the forearm's escape speed (with the
+    // acceleration limits about 0.8–0.9 m/s: the speed it can match from rest within d_i − d_s).
+    assert!(escaped >= 3, "{escaped} escapable runs");
     // The 2014 speeds came into contact range (the obstacle did reach the arm).
     for r in &o.runs[..3] {
         assert!(r.min_margin().0 < 1e-3, "{}: the obstacle never reached the arm", r.label);
@@ -129,9 +144,12 @@ fn gain_study_has_no_overshoot_and_faster_approach_with_larger_xi() {
         assert_safe(r, &format!("ξ = {xi}"));
         assert!(overshoot <= 1e-3, "ξ = {xi}: overshoot {overshoot}");
     }
+    // The approach time falls with ξ until the drives' braking bound, not ξ, sets the
+    // approach speed near d_s (acceleration limits); from there on it stays flat, up to the
+    // period-by-period pattern of the discrete braking (a few periods in 0.4 s: 2 %).
     assert!(
-        points.windows(2).all(|w| w[1].1 <= w[0].1 + 1e-9),
-        "approach time falls with ξ: {points:?}"
+        points.windows(2).all(|w| w[1].1 <= w[0].1 * 1.02),
+        "approach time falls with ξ, then stays: {points:?}"
     );
     assert!(points[0].1 > 2.0 * points[points.len() - 1].1, "{points:?}");
     // The report: CSV per run, SVG plots, the study plot.
@@ -159,6 +177,7 @@ fn by_rate(o: &Outcome) -> Vec<(&Trace, f64)> {
 /// Safety, no oscillation, no fallback, and the higher task unaffected by the lower one (at
 /// every state, 1e-6 m/s) where compared.
 fn assert_safe_and_strict(r: &Trace, what: &str) {
+    assert_drivable(r, what);
     let (m, i) = r.min_margin();
     assert!(m >= -1e-3, "{what}: {} came {:.4} m below d_s", r.items[i].name, -m);
     assert!(r.max_crossings(CROSSING_BAND) <= 1, "{what}: d − d_s oscillates");

@@ -95,8 +95,12 @@ pub struct PairStatus {
     pub active: bool,
     /// Row slot, if the pair has one this cycle.
     pub slot: Option<u16>,
-    /// Lower bound of its row \[m/s\] (when active).
+    /// Lower bound of its row \[m/s\] (when active), before the braking bound (see
+    /// [`CollisionModel::set_braking_period`]).
     pub lower: f64,
+    /// The obstacle's own approach speed along the normal, taken into `lower` as feed-forward
+    /// (0 for a self pair) \[m/s\].
+    pub feed: f64,
     /// Closest points and normal of the last distance query.
     pub proximity: Proximity,
     /// Whether `proximity.normal` may orient the next query.
@@ -112,6 +116,7 @@ impl PairStatus {
             active: false,
             slot: None,
             lower: f64::NEG_INFINITY,
+            feed: 0.0,
             proximity: Proximity {
                 distance: f64::INFINITY,
                 witness1: z,
@@ -168,6 +173,8 @@ pub struct CollisionModel {
     slot_item: Vec<u32>,
     candidates: Vec<(f64, u32)>,
     counts: CollisionCounts,
+    /// Control period of the braking bound \[s\] (0: no braking bound).
+    braking_period: f64,
 }
 
 impl CollisionModel {
@@ -199,7 +206,48 @@ impl CollisionModel {
             slot_item: vec![NO_ITEM; slots],
             candidates: Vec::with_capacity(items * CONTACTS),
             counts: CollisionCounts::default(),
+            braking_period: 0.0,
         }
+    }
+
+    /// Bound every row's approach speed also by what the pair can still brake within its
+    /// margin to d_s with the joints' acceleration limits, commands held for `period` \[s\]
+    /// (0 or less: no such bound). See [`Self::braking_bound`]: a row then keeps
+    /// `row · q̇ ≥ max(damper − feed, −b(D − d_s) − min(feed, 0))`, the body's own approach plus
+    /// that of an obstacle coming nearer within what the body can brake (a receding obstacle's
+    /// speed is not counted on: it may stop at once).
+    pub fn set_braking_period(&mut self, period: f64) {
+        self.braking_period = if period.is_finite() && period > 0.0 { period } else { 0.0 };
+    }
+
+    /// The braking bound of a row `row` (Ḋ = row · q̇ + feed) at a margin `margin` = D − d_s
+    /// \[m/s\]: −b(margin) with b the discrete braking velocity
+    /// ([`crate::control::limits::braking_velocity`]) at the pair's guaranteed deceleration
+    ///
+    /// ```text
+    /// a_pair = ‖r‖² · min_c (a_c / |r_c|)      (over the joint columns with r_c ≠ 0)
+    /// ```
+    ///
+    /// the change of Ḋ that the joint step Δq̇ = α r with α = min_c a_cΔt/|r_c| gives in one
+    /// period divided by Δt: a step inside every joint's acceleration box, so the pair can
+    /// brake at least this hard (along r; the optimum over the box, Σ|r_c| a_c, needs every
+    /// joint at its limit and is not guaranteed). None when the row cannot brake at all
+    /// (a zero row) or no period is set.
+    pub fn braking_bound(&self, kin: &Kinematics, row: &[f64], margin: f64) -> Option<f64> {
+        if self.braking_period == 0.0 {
+            return None;
+        }
+        let base = kin.nv() - kin.limits().len();
+        let (mut norm2, mut ratio) = (0.0f64, f64::INFINITY);
+        for (r, l) in row[base..].iter().zip(kin.limits()) {
+            if *r != 0.0 {
+                norm2 += r * r;
+                ratio = ratio.min(l.acceleration / r.abs());
+            }
+        }
+        let a_pair = norm2 * ratio;
+        (a_pair > 0.0 && a_pair.is_finite())
+            .then(|| -crate::control::limits::braking_velocity(margin, a_pair, self.braking_period))
     }
 
     /// The bodies.
@@ -359,7 +407,8 @@ impl CollisionModel {
                 refresh_ends(st, w, ends, pp, |c, h| obstacle_distance(c, ob, h));
                 for c in st.iter_mut().filter(|c| c.active) {
                     // Feed-forward: the obstacle's own approach speed along n.
-                    c.lower -= c.proximity.normal.dot(&ob.velocity_at(&c.proximity.p2));
+                    c.feed = c.proximity.normal.dot(&ob.velocity_at(&c.proximity.p2));
+                    c.lower -= c.feed;
                 }
                 count(&mut counts, &mut self.candidates, st, base, pp);
             }
@@ -471,7 +520,20 @@ impl CollisionModel {
             let b = (item - np) / self.max_obstacles;
             kin.add_directional_row(self.bodies[b].link, &p1, &n, -1.0, row);
         }
-        st.lower
+        let safety = if item < np {
+            self.pairs[item].params.safety_distance
+        } else {
+            self.obstacle_params.safety_distance
+        };
+        // The damper: Ḋ = row · q̇ + feed ≥ its bound (st.lower = bound − feed). The braking
+        // bound: the body's own approach (row · q̇), plus the speed of an obstacle that comes
+        // nearer (feed < 0), within what the body can still brake before d_s. A receding
+        // obstacle (feed > 0) does not count: it may stop at once, and a body that followed it
+        // faster than it can brake would go through d_s.
+        match self.braking_bound(kin, row, st.seen_distance - safety) {
+            Some(b) => st.lower.max(b - st.feed.min(0.0)),
+            None => st.lower,
+        }
     }
 }
 
@@ -633,6 +695,7 @@ fn refresh_raised(st: &mut PairStatus, prox: Proximity, params: &DamperParams, r
     st.seen_distance = seen;
     st.active = params.is_active(seen, was);
     st.lower = if st.active { params.lower_bound(seen) } else { f64::NEG_INFINITY };
+    st.feed = 0.0;
     // Keep orienting by the last normal while the pair is near; forget it when it is far.
     st.hint = prox.distance < params.influence_distance + params.hysteresis;
 }

@@ -7,17 +7,23 @@
 //! - A joint state with the wrong joint count or a non-finite number is refused (counted,
 //!   flagged `CMD_INVALID_INPUT`); the cycle holds until a valid one arrives.
 //! - A joint state older than `stale_after` periods (by the cycle counter at reception) holds
-//!   the robot (zero velocity, `CMD_HOLD | CMD_STALE_INPUT`); a fresh one resumes by itself.
+//!   the robot (`CMD_HOLD | CMD_STALE_INPUT`); a fresh one resumes by itself.
+//! - A hold is a controlled stop: the velocity ramps to zero within each joint's
+//!   acceleration limit ([`Controller::brake`], `CMD_BRAKING` while not yet zero), then stays
+//!   zero. The command after a hold starts from there (zero, or the ramp's last value).
+//! - A state flagged `STATE_VELOCITY_MEASURED` bounds the next command's acceleration around
+//!   its measured velocity instead of around the previous command.
 //! - Before the first valid state there is no command at all ([`Cycle::step`] returns false).
 //!
 //! The command's positions are the answered state's positions plus one period of velocity,
 //! clamped into the position limits (for position-controlled drives); on hold they are the
-//! answered positions.
+//! previous command's positions plus one period of velocity (they follow the ramp).
 
 use hik_shm_types::{
-    CMD_CLAMPED, CMD_COLLISION_ROWS_DROPPED, CMD_HOLD, CMD_INVALID_INPUT, CMD_OVERRUN,
-    CMD_SOLVER_FALLBACK, CMD_STALE_INPUT, CMD_TASK_ERROR, Command, JointState, MAX_TASKS,
-    ObstacleSet, STATE_HAS_BASE_POSE, Status, TaskState,
+    CMD_BRAKING, CMD_CLAMPED, CMD_COLLISION_ROWS_DROPPED, CMD_HOLD, CMD_INVALID_INPUT,
+    CMD_LIMITS_GAVE_WAY, CMD_OVERRUN, CMD_SOLVER_FALLBACK, CMD_STALE_INPUT, CMD_TASK_ERROR,
+    Command, JointState, MAX_TASKS, ObstacleSet, STATE_HAS_BASE_POSE, STATE_VELOCITY_MEASURED,
+    Status, TaskState,
 };
 use nalgebra::{IsometryMatrix3, Quaternion, Translation3, UnitQuaternion, Vector3};
 
@@ -45,6 +51,12 @@ pub struct Cycle {
     stale_after: u64,
     q: Vec<f64>,
     qdot: Vec<f64>,
+    /// The newest state's measured velocity (velocity columns), valid when `use_measured`.
+    measured: Vec<f64>,
+    use_measured: bool,
+    /// The last command's positions, valid when `has_cmd_pos`.
+    cmd_pos: Vec<f64>,
+    has_cmd_pos: bool,
     state_sequence: u64,
     /// Cycle at which the newest valid state arrived (None: none yet).
     fresh_at: Option<u64>,
@@ -66,6 +78,10 @@ impl Cycle {
             stale_after: u64::from(stale_after),
             q: vec![0.0; nq],
             qdot: vec![0.0; nv],
+            measured: vec![0.0; nv],
+            use_measured: false,
+            cmd_pos: vec![0.0; nq],
+            has_cmd_pos: false,
             state_sequence: 0,
             fresh_at: None,
             invalid: false,
@@ -82,8 +98,10 @@ impl Cycle {
         let q = self.ctl.posture_reference().to_vec();
         for _ in 0..n {
             self.ctl.step(&q, &mut self.qdot);
+            // Each step from rest: the warm-up leaves no previous command behind.
+            self.qdot.fill(0.0);
+            self.ctl.set_previous_command(&self.qdot);
         }
-        self.qdot.fill(0.0);
         let mut st = Status::zeroed();
         self.fill_status(&mut st);
     }
@@ -96,6 +114,12 @@ impl Cycle {
     /// Counters since start.
     pub fn counters(&self) -> CycleCounters {
         self.counters
+    }
+
+    /// Set the previous command that the next step's hard limits are built around (see
+    /// [`Controller::set_previous_command`]); for comparisons of two controllers at one state.
+    pub fn set_previous_command(&mut self, v: &[f64]) {
+        self.ctl.set_previous_command(v);
     }
 
     /// `CMD_*` flags of the last command.
@@ -126,6 +150,15 @@ impl Cycle {
             self.ctl.set_root_pose(&b);
         }
         self.q.copy_from_slice(&s.position[..nq]);
+        let nv = self.qdot.len();
+        let base = nv - nq.min(nv);
+        let measured = s.flags & STATE_VELOCITY_MEASURED != 0
+            && s.velocity[..nq].iter().all(|v| v.is_finite());
+        if measured {
+            self.measured[..base].fill(0.0);
+            self.measured[base..].copy_from_slice(&s.velocity[..nq]);
+        }
+        self.use_measured = measured;
         self.state_sequence = s.sequence;
         self.fresh_at = Some(cycle);
         self.invalid = false;
@@ -179,6 +212,9 @@ impl Cycle {
             self.counters.stale_cycles += 1;
         }
         if flags & CMD_HOLD == 0 {
+            if self.use_measured {
+                self.ctl.set_previous_command(&self.measured);
+            }
             let f = self.ctl.step(&self.q, &mut self.qdot);
             if f.hold {
                 flags |= CMD_HOLD;
@@ -196,9 +232,15 @@ impl Cycle {
             if f.collision_rows_dropped {
                 flags |= CMD_COLLISION_ROWS_DROPPED;
             }
+            if f.limits_gave_way {
+                flags |= CMD_LIMITS_GAVE_WAY;
+            }
+        } else {
+            // Stale or invalid input: the controlled stop, from the previous command.
+            self.ctl.brake(&mut self.qdot);
         }
-        if flags & CMD_HOLD != 0 {
-            self.qdot.fill(0.0);
+        if flags & CMD_HOLD != 0 && self.qdot.iter().any(|&v| v != 0.0) {
+            flags |= CMD_BRAKING;
         }
         out.cycle = cycle;
         out.state_sequence = self.state_sequence;
@@ -211,10 +253,13 @@ impl Cycle {
         let dt = self.ctl.period();
         let kin = self.ctl.kinematics();
         let base = nv - kin.limits().len();
+        let from = if self.has_cmd_pos && flags & CMD_HOLD != 0 { &self.cmd_pos } else { &self.q };
         for (i, l) in kin.limits().iter().enumerate() {
-            let p = self.q[i] + dt * self.qdot[base + i];
+            let p = from[i] + dt * self.qdot[base + i];
             out.position[i] = p.clamp(l.lower, l.upper);
         }
+        self.cmd_pos.copy_from_slice(&out.position[..nq]);
+        self.has_cmd_pos = true;
         out.position[nq..].fill(0.0);
         self.last_flags = flags;
         true

@@ -1,11 +1,12 @@
 //! The control cycle without IPC: one [`Controller::step`] from a joint state to a joint
 //! velocity command, which the daemon, the simulator and the benchmarks all call.
 //!
-//! The stack, highest priority first: joint position limits (velocity-capped, always
-//! containing 0) > collision avoidance (self and obstacles, one level of damper rows) > the
+//! The stack, highest priority first: the hard limits (per joint the velocities a drive can
+//! follow from the previous command: velocity ∩ acceleration ∩ position viability, see
+//! [`limits`]) > collision avoidance (self and obstacles, one level of damper rows) > the
 //! clients' tasks at their levels > posture (an identity level towards a reference
 //! configuration). Everything is preallocated by [`Controller::new`]; `step` allocates nothing,
-//! and never returns a NaN or a command beyond the velocity limits.
+//! and never returns a NaN or a command outside the hard limits' box.
 //!
 //! Tasks are added, changed and removed between steps: [`Controller::push`] / [`Controller::pop`]
 //! for library users, [`Controller::replace`] (a whole slot, allocation-free: the old task is
@@ -21,6 +22,7 @@ use crate::tasks::{Bounds, Target, Task, TaskKind, TaskStatus};
 use std::time::Instant;
 
 pub mod cycle;
+pub mod limits;
 pub use cycle::{Cycle, CycleCounters};
 
 /// Client task levels available above the posture (levels are 0-based among them).
@@ -79,16 +81,22 @@ pub struct StepTimes {
 /// Outcome flags of one step.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct StepFlags {
-    /// The command is zero because the input could not be used (non-finite state).
+    /// The input could not be used (non-finite state): the command brakes towards zero
+    /// ([`Controller::brake`]).
     pub hold: bool,
     /// The solver did not certify optimality (iteration cap): its best iterate was used.
     pub solver_fallback: bool,
-    /// Some command entries were clamped to the velocity limits.
+    /// Some command entries were clamped into the hard limits' box (beyond the solver's
+    /// tolerance).
     pub clamped: bool,
     /// A task's rows could not be written (bad target or non-finite): it was left out.
     pub task_error: bool,
     /// Active collision pairs left without a row.
     pub collision_rows_dropped: bool,
+    /// A joint's hard limits could not all be kept (a state the daemon did not produce: a
+    /// joint past its position limit or too fast to stop before it, a command beyond a
+    /// lowered velocity limit); the command brakes as hard as allowed (see [`limits`]).
+    pub limits_gave_way: bool,
 }
 
 /// Why [`Controller::from_robot`] failed.
@@ -157,7 +165,11 @@ pub struct Controller {
     collision: CollisionModel,
     hqp: Hqp,
     period: f64,
-    limits_task: Task,
+    /// The previous command (velocity columns): the hard limits' box is around it.
+    prev: Vec<f64>,
+    /// The hard limits' box of the last step, per velocity column.
+    box_lo: Vec<f64>,
+    box_hi: Vec<f64>,
     posture_gain: f64,
     posture_ref: Vec<f64>,
     task_damping: f64,
@@ -198,20 +210,17 @@ impl Controller {
         let kin = robot.kinematics.clone();
         let nv = kin.nv();
         assert_eq!(posture_ref.len(), kin.nq(), "posture reference length");
+        let mut collision = collision;
+        collision.set_braking_period(robot.config.period_s);
         let levels = 3 + MAX_CLIENT_LEVELS;
         let rows = nv + collision.slots() + max_tasks * MAX_TASK_ROWS + nv;
         let hqp = Hqp::new(Capacity { vars: nv, levels, rows }, Settings::default())
             .expect("non-empty capacity");
         Self {
             period: robot.config.period_s,
-            limits_task: Task {
-                kind: TaskKind::JointPositionLimits,
-                target: Target::None,
-                gain: 1.0 / robot.config.period_s,
-                bounds: Bounds::Equality,
-                weights: Vec::new(),
-                feed_forward: Vec::new(),
-            },
+            prev: vec![0.0; nv],
+            box_lo: vec![0.0; nv],
+            box_hi: vec![0.0; nv],
             posture_gain,
             posture_ref,
             task_damping: DEFAULT_TASK_DAMPING,
@@ -404,6 +413,7 @@ impl Controller {
         let t0 = Instant::now();
         if self.kin.update(q) != KinStatus::Ok {
             flags.hold = true;
+            self.brake(command);
             return flags;
         }
         let t1 = Instant::now();
@@ -433,6 +443,7 @@ impl Controller {
         self.shape.push(nv);
         if self.hqp.set_shape(nv, &self.shape).is_err() {
             flags.hold = true;
+            self.brake(command);
             return flags;
         }
         // Client levels of equality tasks that cannot be met (a hand pressed against an
@@ -455,26 +466,41 @@ impl Controller {
                 self.hqp.set_damping(k, self.task_damping * self.level_damped[level]);
             }
         }
-        // Level 0: joint limits.
-        let st = self.limits_task.write(
-            &self.kin,
-            q,
-            self.period,
-            &mut self.jac,
-            &mut self.a,
-            &mut self.lo,
-            &mut self.hi,
-        );
-        debug_assert_eq!(st, TaskStatus::Ok);
-        for i in 0..nv {
-            self.hqp.set_row(i, &self.a[i * nv..(i + 1) * nv], self.lo[i], self.hi[i]);
-        }
-        // A joint's row shapes the damping of unmet levels (its direction taken out of theirs)
-        // only while its position limit bounds it: at the velocity limit alone it is a rate
+        // Level 0: the hard limits' box around the previous command (see `limits`). A joint's
+        // row shapes the damping of unmet levels (its direction taken out of theirs) only
+        // while its position limit bounds it: a velocity or acceleration bound alone is a rate
         // bound, which a well-damped level does not reach.
-        for (i, l) in self.kin.limits().iter().enumerate() {
-            let (lo, hi) = (self.lo[i], self.hi[i]);
-            self.hqp.set_shapes_damping(i, hi < l.velocity || lo > -l.velocity);
+        let base = nv - self.kin.limits().len();
+        let qbase = q.len() - self.kin.limits().len();
+        for c in 0..nv {
+            let row = self.hqp.row_mut(c);
+            row.fill(0.0);
+            if c < base {
+                // A floating base's columns are not limited here.
+                self.box_lo[c] = f64::NEG_INFINITY;
+                self.box_hi[c] = f64::INFINITY;
+                self.hqp.set_bounds(c, f64::NEG_INFINITY, f64::INFINITY);
+                self.hqp.set_shapes_damping(c, false);
+                continue;
+            }
+            row[c] = 1.0;
+            let l = self.kin.limits()[c - base];
+            let b = limits::joint_box(
+                q[qbase + c - base],
+                self.prev[c],
+                l.lower,
+                l.upper,
+                l.velocity,
+                l.acceleration,
+                self.period,
+            );
+            if b.status != limits::BoxStatus::Ok {
+                flags.limits_gave_way = true;
+            }
+            self.box_lo[c] = b.lo;
+            self.box_hi[c] = b.hi;
+            self.hqp.set_bounds(c, b.lo, b.hi);
+            self.hqp.set_shapes_damping(c, b.position_binds);
         }
         // Level 1: collision rows.
         self.collision.write_rows_into(&self.kin, &mut self.hqp, nv);
@@ -510,8 +536,6 @@ impl Controller {
             }
         }
         // Posture: q̇ = gain (q_ref − q) on every joint (an identity level).
-        let base = nv - self.kin.limits().len();
-        let qbase = q.len() - self.kin.limits().len();
         for c in 0..nv {
             let row = self.hqp.row_mut(j + c);
             row.fill(0.0);
@@ -534,29 +558,69 @@ impl Controller {
             SolveStatus::MaxIterations | SolveStatus::Suboptimal => flags.solver_fallback = true,
             SolveStatus::InvalidInput => {
                 flags.hold = true;
+                self.brake(command);
                 return flags;
             }
         }
         self.qdot.copy_from_slice(self.hqp.x());
-        let limits = self.kin.limits();
         for c in 0..nv {
-            let mut v = self.qdot[c];
+            let v = self.qdot[c];
             if !v.is_finite() {
                 flags.hold = true;
-                command.fill(0.0);
+                self.brake(command);
                 return flags;
             }
-            if c >= base {
-                let vmax = limits[c - base].velocity;
-                if v.abs() > vmax {
-                    v = v.clamp(-vmax, vmax);
-                    flags.clamped = true;
-                }
+            // The solver meets level 0 to its tolerance; the command meets it exactly.
+            let w = v.clamp(self.box_lo[c], self.box_hi[c]);
+            if (w - v).abs() > 1e-9 * (1.0 + v.abs()) {
+                flags.clamped = true;
             }
-            command[c] = v;
+            command[c] = w;
         }
+        self.prev.copy_from_slice(command);
         self.times.solve_ns = nanos(t3.elapsed());
         flags
+    }
+
+    /// The command of a controlled stop (a category-2 stop's ramp): the previous command moved
+    /// towards zero by at most one period of each joint's acceleration limit, which is within
+    /// the hard limits from every state the daemon produced (see [`limits`]); zero once
+    /// stopped. Becomes the previous command. Returns true while not yet at zero. A floating
+    /// base's columns stop at once.
+    pub fn brake(&mut self, command: &mut [f64]) -> bool {
+        let nv = self.kin.nv();
+        let base = nv - self.kin.limits().len();
+        for c in 0..nv {
+            command[c] = if c < base {
+                0.0
+            } else {
+                limits::brake(self.prev[c], self.kin.limits()[c - base].acceleration, self.period)
+            };
+        }
+        self.prev.copy_from_slice(&command[..nv]);
+        command[..nv].iter().any(|&v| v != 0.0)
+    }
+
+    /// The previous command (velocity columns), around which the next step's box is built.
+    pub fn previous_command(&self) -> &[f64] {
+        &self.prev
+    }
+
+    /// Set the previous command, e.g. to the measured velocity when a driver reports one, or
+    /// to zero when a robot at rest is taken over. Non-finite entries count as 0.
+    ///
+    /// # Panics
+    /// If `v` does not have nv entries.
+    pub fn set_previous_command(&mut self, v: &[f64]) {
+        assert_eq!(v.len(), self.prev.len(), "previous command length");
+        for (p, &x) in self.prev.iter_mut().zip(v) {
+            *p = if x.is_finite() { x } else { 0.0 };
+        }
+    }
+
+    /// The hard limits' box of the last step, per velocity column: (lower, upper).
+    pub fn limits_box(&self) -> (&[f64], &[f64]) {
+        (&self.box_lo, &self.box_hi)
     }
 
     /// Level satisfaction of every active client task after a solve, and how much the next

@@ -124,8 +124,8 @@ fn the_configured_controller_runs() {
 mod cycle {
     //! The wire-level cycle: input checks, staleness, hold and resume, command assembly.
     use hik_shm_types::{
-        CMD_HOLD, CMD_INVALID_INPUT, CMD_NOT_OK, CMD_OVERRUN, CMD_STALE_INPUT, Command, JointState,
-        MAX_OBSTACLES, ObstacleMsg, ObstacleSet, ShapeCode, Status,
+        CMD_BRAKING, CMD_HOLD, CMD_INVALID_INPUT, CMD_NOT_OK, CMD_OVERRUN, CMD_STALE_INPUT,
+        Command, JointState, MAX_OBSTACLES, ObstacleMsg, ObstacleSet, ShapeCode, Status,
     };
 
     use super::*;
@@ -165,15 +165,16 @@ mod cycle {
         assert!(c.step(1, 0.0, false, &mut cmd));
         assert_eq!(cmd.flags & CMD_NOT_OK, 0, "{:#x}", cmd.flags);
         assert_eq!((cmd.state_sequence, cmd.cycle, cmd.dof as usize), (5, 1, nq));
-        // A refused state after a valid one holds (zero velocity at the last positions).
+        // A refused state after a valid one holds. The first command from rest was at most
+        // one period of acceleration, so the stop takes one period: zero velocity at once,
+        // at the last command's positions.
+        let first = cmd;
         assert!(!c.on_joint_state(&nan, 2));
         assert!(c.step(2, 0.0, false, &mut cmd));
         assert_eq!(cmd.flags & (CMD_HOLD | CMD_INVALID_INPUT), CMD_HOLD | CMD_INVALID_INPUT);
+        assert_eq!(cmd.flags & CMD_BRAKING, 0);
         assert!(cmd.velocity.iter().all(|v| *v == 0.0));
-        let limits = c.controller().kinematics().limits();
-        for (p, l) in cmd.position[..nq].iter().zip(limits) {
-            assert_eq!(*p, 0.2f64.clamp(l.lower, l.upper), "hold: the answered positions");
-        }
+        assert_eq!(cmd.position[..nq], first.position[..nq], "hold: the last command's positions");
     }
 
     #[test]
@@ -189,14 +190,98 @@ mod cycle {
             assert!(cmd.velocity.iter().any(|v| *v != 0.0), "the posture moves the robot");
         }
         let k = 11 + u64::from(stale_after);
+        let moving = cmd;
         assert!(c.step(k, 0.0, false, &mut cmd));
         assert_eq!(cmd.flags & (CMD_STALE_INPUT | CMD_HOLD), CMD_STALE_INPUT | CMD_HOLD);
-        assert!(cmd.velocity.iter().all(|v| *v == 0.0));
+        // A controlled stop: every joint slower by at most one period of its acceleration.
+        let dt = c.controller().period();
+        let limits = c.controller().kinematics().limits();
+        for i in 0..nq {
+            let (v, w) = (moving.velocity[i], cmd.velocity[i]);
+            assert!(
+                w.abs() <= v.abs() && (w - v).abs() <= limits[i].acceleration * dt * (1.0 + 1e-12)
+            );
+        }
         assert_eq!(c.counters().stale_cycles, 1);
         assert!(c.on_joint_state(&state(nq, 2, 0.3), k + 1));
         assert!(c.step(k + 1, 0.0, true, &mut cmd));
         assert_eq!(cmd.flags & CMD_NOT_OK, 0);
         assert_eq!(cmd.flags & CMD_OVERRUN, CMD_OVERRUN, "the overrun flag is passed on");
+    }
+
+    /// A stale state after full-speed motion: the command ramps down within every joint's
+    /// acceleration limit (flagged braking), the positions follow the ramp inside the limits,
+    /// then it holds zero; the first command after resuming starts from zero within the
+    /// limits.
+    #[test]
+    fn a_stale_state_brakes_within_the_acceleration_limits_then_holds() {
+        let (mut c, nq) = cycle(2);
+        let dt = c.controller().period();
+        let limits: Vec<_> = c.controller().kinematics().limits().to_vec();
+        let mut cmd = Command::zeroed();
+        let mut s = state(nq, 0, 0.0);
+        let mut prev = vec![0.0; nq];
+        let check = |cmd: &Command, prev: &[f64]| {
+            for i in 0..nq {
+                let (v, l) = (cmd.velocity[i], &limits[i]);
+                assert!(v.abs() <= l.velocity * (1.0 + 1e-12), "joint {i}: {v}");
+                let a = (v - prev[i]) / dt;
+                assert!(a.abs() <= l.acceleration * (1.0 + 1e-9), "joint {i}: {a} rad/s²");
+                let p = cmd.position[i];
+                assert!(l.lower <= p && p <= l.upper, "joint {i}: {p}");
+            }
+        };
+        // Drive the posture hard: its reference is 0, start far from it.
+        for (i, l) in limits.iter().enumerate() {
+            s.position[i] = 0.9 * if l.upper.abs() > l.lower.abs() { l.upper } else { l.lower };
+        }
+        let mut k = 0;
+        for _ in 0..300 {
+            s.sequence = k;
+            assert!(c.on_joint_state(&s, k));
+            assert!(c.step(k, 0.0, false, &mut cmd));
+            check(&cmd, &prev);
+            s.position[..nq].copy_from_slice(&cmd.position[..nq]);
+            prev.copy_from_slice(&cmd.velocity[..nq]);
+            k += 1;
+        }
+        let fastest = prev.iter().map(|v| v.abs()).fold(0.0, f64::max);
+        assert!(fastest > 0.1, "the robot moves ({fastest} rad/s)");
+        // No more states: after 2 periods, the stop.
+        let (mut braking, mut held) = (0, 0);
+        let mut pos: Vec<f64> = cmd.position[..nq].to_vec();
+        for _ in 0..2000 {
+            assert!(c.step(k, 0.0, false, &mut cmd));
+            check(&cmd, &prev);
+            if cmd.flags & CMD_HOLD != 0 {
+                for i in 0..nq {
+                    let p = (pos[i] + dt * cmd.velocity[i]).clamp(limits[i].lower, limits[i].upper);
+                    assert!((cmd.position[i] - p).abs() <= 1e-12, "the positions follow the ramp");
+                }
+                if cmd.flags & CMD_BRAKING != 0 {
+                    assert_eq!(held, 0, "braking after stopping");
+                    braking += 1;
+                } else {
+                    assert!(cmd.velocity[..nq].iter().all(|v| *v == 0.0));
+                    held += 1;
+                }
+            }
+            pos.copy_from_slice(&cmd.position[..nq]);
+            prev.copy_from_slice(&cmd.velocity[..nq]);
+            k += 1;
+        }
+        let longest =
+            (fastest / limits.iter().map(|l| l.acceleration).fold(f64::MAX, f64::min) / dt).ceil()
+                as usize;
+        assert!(braking >= 1 && braking <= longest + 1, "braked {braking} periods (≤ {longest})");
+        assert!(held > 1000);
+        // A fresh state resumes from zero within the limits.
+        s.position[..nq].copy_from_slice(&cmd.position[..nq]);
+        s.sequence = k;
+        assert!(c.on_joint_state(&s, k));
+        assert!(c.step(k, 0.0, false, &mut cmd));
+        assert_eq!(cmd.flags & CMD_NOT_OK, 0);
+        check(&cmd, &prev);
     }
 
     #[test]

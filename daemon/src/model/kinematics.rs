@@ -81,10 +81,12 @@ impl ModelSpec {
             .collect();
         let limits = joints
             .iter()
-            .map(|&j| JointLimits {
-                lower: d.joints[j].limits.lower,
-                upper: d.joints[j].limits.upper,
-                velocity: d.joints[j].limits.velocity,
+            .map(|&j| {
+                JointLimits::with_conservative_rates(
+                    d.joints[j].limits.lower,
+                    d.joints[j].limits.upper,
+                    d.joints[j].limits.velocity,
+                )
             })
             .collect();
         let mut followers = Vec::new();

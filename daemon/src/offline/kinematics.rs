@@ -195,7 +195,7 @@ pub fn run_str(text: &str, file: &str, robots_dir: &Path) -> Result<Value, Offli
         .iter()
         .map(|&j| {
             let l = desc.joints[j].limits;
-            JointLimits { lower: l.lower, upper: l.upper, velocity: l.velocity }
+            JointLimits::with_conservative_rates(l.lower, l.upper, l.velocity)
         })
         .collect();
     // Movable joints the file does not list are held at 0.

@@ -250,13 +250,16 @@ pub struct Trace {
     pub flags: Vec<u32>,
     /// Velocity limit of each joint \[rad/s | m/s\].
     pub vmax: Vec<f64>,
+    /// Acceleration limit of each joint \[rad/s² | m/s²\].
+    pub amax: Vec<f64>,
     /// Steps where the solver did not certify optimality.
     pub fallbacks: usize,
-    /// `escape[i]`: for a body–obstacle item, the largest speed at which the joint velocity
-    /// limits let the body move away from the obstacle where it first came within the influence
-    /// distance: Σ_c |nᵀ J_c(p)| v_max,c, with n the normal and p the body's witness point of
-    /// the exact distance at that step (true state). None for self pairs and items never
-    /// within reach \[m/s\].
+    /// `escape[i]`: for a body–obstacle item, the largest obstacle speed from which the body,
+    /// at rest where the obstacle first came within the influence distance, keeps d_s with the
+    /// joints' velocity and acceleration limits (see `escape_speed`: the smaller of
+    /// Σ_c |nᵀ J_c(p)| v_max,c and the speed it can match from rest within d_i − d_s), with n
+    /// the normal and p the body's witness point of the exact distance at that step (true
+    /// state). None for self pairs and items never within reach \[m/s\].
     pub escape: Vec<Option<f64>>,
     /// The collision ξ of the run \[m/s\].
     pub approach_speed: f64,
@@ -315,6 +318,39 @@ impl Trace {
             }
         }
         worst
+    }
+
+    /// The largest joint acceleration of the commands over the acceleration limit, over all
+    /// joints and steps, the first command's change from rest included: ≤ 1 when every
+    /// command is one the drives can follow; and its joint and step.
+    pub fn max_acceleration_ratio(&self) -> (f64, usize, usize) {
+        let off = self.qdot.len() - self.amax.len();
+        let mut worst = (0.0, 0, 0);
+        for (c, &a) in self.amax.iter().enumerate() {
+            let v = &self.qdot[off + c];
+            for k in 0..v.len() {
+                let (prev, dt) = if k == 0 {
+                    (0.0, if self.t.len() > 1 { self.t[1] - self.t[0] } else { f64::INFINITY })
+                } else {
+                    (v[k - 1], self.t[k] - self.t[k - 1])
+                };
+                let r = (v[k] - prev).abs() / dt / a;
+                if r > worst.0 {
+                    worst = (r, c, k);
+                }
+            }
+        }
+        worst
+    }
+
+    /// The largest joint speed of the commands over the velocity limit (≤ 1 when within).
+    pub fn max_velocity_ratio(&self) -> f64 {
+        let off = self.qdot.len() - self.vmax.len();
+        self.vmax
+            .iter()
+            .enumerate()
+            .flat_map(|(c, &vm)| self.qdot[off + c].iter().map(move |v| v.abs() / vm))
+            .fold(0.0, f64::max)
     }
 
     /// Velocity reversals: steps at which some joint's velocity changes sign by more than half
@@ -720,6 +756,7 @@ fn run_one(
         witness: vec![Vec::with_capacity(steps); n_items],
         flags: Vec::with_capacity(steps),
         vmax: kin.limits().iter().map(|l| l.velocity).collect(),
+        amax: kin.limits().iter().map(|l| l.acceleration).collect(),
         fallbacks: 0,
         escape: vec![None; n_items],
         approach_speed: op.approach_speed,
@@ -738,6 +775,7 @@ fn run_one(
         c
     });
     let mut shadow_cmd = Command::zeroed();
+    let mut prev_cmd = vec![0.0; kin.nv()];
     let points: Vec<Option<(LinkId, nalgebra::Vector3<f64>)>> = specs
         .iter()
         .map(|s| {
@@ -838,8 +876,13 @@ fn run_one(
                 sh.on_joint_state(&state, k as u64);
             }
         }
+        // The hard limits' box is around the previous command: the shadow answers the same
+        // state, so it gets the same previous command (the lower task's past is part of the
+        // state, as the positions are).
+        prev_cmd.copy_from_slice(cycle.controller().previous_command());
         cycle.step(k as u64, t, false, &mut cmd);
         if let Some(sh) = shadow_cycle.as_mut() {
+            sh.set_previous_command(&prev_cmd);
             sh.step(k as u64, t, false, &mut shadow_cmd);
             let kk = cycle.controller().kinematics();
             let nv = kk.nv();
@@ -889,7 +932,9 @@ fn run_one(
                     && trace.escape[i].is_none()
                 {
                     let link = truth.bodies()[b].link;
-                    trace.escape[i] = Some(escape_speed(&truth_kin, link, &pr));
+                    let margin = trace.items[i].influence - trace.items[i].safety;
+                    let v = &cmd.velocity[..truth_kin.nv()];
+                    trace.escape[i] = Some(escape_speed(&truth_kin, link, &pr, margin, dt, v));
                 }
                 record(i, pr);
             }
@@ -920,14 +965,44 @@ fn run_one(
     trace
 }
 
-/// The largest speed along the normal of `pr` at which the joint velocity limits let the
-/// body's witness point move: Σ_c |nᵀ J_c(p)| v_max,c \[m/s\].
-fn escape_speed(kin: &Kinematics, link: LinkId, pr: &crate::collision::Proximity) -> f64 {
+/// The largest obstacle speed along the normal of `pr` from which the body, moving with the
+/// command `qdot` when the obstacle comes within its reach (at rest: 0), keeps d_s \[m/s\]:
+/// the smaller of
+/// - the speed at which the joint velocity limits let its witness point move,
+///   Σ_c |r_c| v_max,c with r = nᵀJ(p), and
+/// - b(margin) − u₀, u₀ = max(r·q̇, 0) the body's own speed towards the obstacle: b is the
+///   discrete braking velocity within `margin` = d_i − d_s at the pair's guaranteed
+///   acceleration a = ‖r‖² min_c a_max,c/|r_c| (the braking bound of
+///   [`crate::collision::CollisionModel::braking_bound`]; by the symmetry of braking and
+///   speeding up, the gap closes by D(v + u₀) = Δt Σ_k max(v + u₀ − k·aΔt, 0) before the body
+///   moves away as fast as the obstacle comes, one period of reaction included).
+fn escape_speed(
+    kin: &Kinematics,
+    link: LinkId,
+    pr: &crate::collision::Proximity,
+    margin: f64,
+    dt: f64,
+    qdot: &[f64],
+) -> f64 {
     let nv = kin.nv();
     let mut row = vec![0.0; nv];
     kin.add_directional_row(link, &pr.p1, &pr.normal, 1.0, &mut row);
     let base = nv - kin.limits().len();
-    row[base..].iter().zip(kin.limits()).map(|(r, l)| r.abs() * l.velocity).sum()
+    let by_velocity: f64 =
+        row[base..].iter().zip(kin.limits()).map(|(r, l)| r.abs() * l.velocity).sum();
+    let (mut norm2, mut ratio) = (0.0f64, f64::INFINITY);
+    for (r, l) in row[base..].iter().zip(kin.limits()) {
+        if *r != 0.0 {
+            norm2 += r * r;
+            ratio = ratio.min(l.acceleration / r.abs());
+        }
+    }
+    let a = norm2 * ratio;
+    if !(a > 0.0 && a.is_finite()) {
+        return 0.0;
+    }
+    let u0: f64 = row.iter().zip(qdot).map(|(r, v)| r * v).sum::<f64>().max(0.0);
+    by_velocity.min(crate::control::limits::braking_velocity(margin, a, dt) - u0).max(0.0)
 }
 
 /// Run every variant of a scenario.
@@ -1075,13 +1150,14 @@ pub fn summary(o: &Outcome) -> String {
         let (m, i) = r.min_margin();
         let _ = writeln!(
             s,
-            "  {:<18} min d − d_s {:+.4} m ({}), crossings of d_s {}, velocity reversals {}, solver fallbacks {}{}",
+            "  {:<18} min d − d_s {:+.4} m ({}), crossings of d_s {}, velocity reversals {}, solver fallbacks {}, max |q̈|/a_max {:.3}{}",
             if r.label.is_empty() { "run" } else { &r.label },
             m,
             r.items.get(i).map_or("-", |it| it.name.as_str()),
             r.max_crossings(CROSSING_BAND),
             r.reversals(),
             r.fallbacks,
+            r.max_acceleration_ratio().0,
             r.escape_speed().map_or(String::new(), |(v, i)| format!(
                 ", escape speed {v:.3} m/s ({}, where it came within reach)",
                 r.items[i].name
