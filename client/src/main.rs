@@ -7,9 +7,9 @@ use std::time::{Duration, Instant};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use hik_client::shm::{
     self, CMD_BRAKING, CMD_CLAMPED, CMD_COLLISION_ROWS_DROPPED, CMD_HOLD, CMD_INVALID_INPUT,
-    CMD_LIMITS_GAVE_WAY, CMD_OVERRUN, CMD_SOLVER_FALLBACK, CMD_STALE_INPUT, CMD_TASK_ERROR,
-    JointState, ObstacleMsg, ObstacleSet, RT_COMMANDING, RT_FIFO, RT_MEMORY_LOCKED, RT_PINNED,
-    STAGES, ShapeCode, Status, TaskKindCode,
+    CMD_LIMITS_GAVE_WAY, CMD_OVERRUN, CMD_SOLVER_FALLBACK, CMD_STALE_INPUT, CMD_STOPPING,
+    CMD_TASK_ERROR, JointState, ObstacleMsg, ObstacleSet, RT_COMMANDING, RT_FIFO, RT_MEMORY_LOCKED,
+    RT_PINNED, STAGES, ShapeCode, Status, TaskKindCode,
 };
 use hik_client::{ClientError, Connection, Task};
 
@@ -610,6 +610,7 @@ pub(crate) fn render(prefix: &str, robot: &str, s: &Status) -> String {
         (CMD_COLLISION_ROWS_DROPPED, "collision rows dropped"),
         (CMD_BRAKING, "braking"),
         (CMD_LIMITS_GAVE_WAY, "limits gave way"),
+        (CMD_STOPPING, "stopping"),
     ];
     let fl: Vec<&str> = fl.iter().filter(|(b, _)| s.flags & b != 0).map(|(_, n)| *n).collect();
     let _ = writeln!(o, "command: {}", if fl.is_empty() { "ok".to_owned() } else { fl.join(", ") });

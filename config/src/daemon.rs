@@ -14,6 +14,8 @@
 //! admins = [1, 2]             # owner tokens that may update and pop any client's task
 //! client-tasks = "remove"     # tasks of a client whose process is gone: "remove" or "keep"
 //! client-timeout-s = 0.5      # how long a client may be gone before its tasks are removed
+//! stop-timeout-s = 2.0        # SIGTERM/SIGINT: brake to zero within the acceleration limits,
+//!                             # waiting at most this long, then exit
 //! ```
 //!
 //! A client of the library (`TaskClient`) holds an owner node while it lives; when that node is
@@ -50,6 +52,9 @@ pub struct DaemonSection {
     pub client_tasks: ClientTasks,
     /// Seconds a client may be gone before its tasks are removed. Default 0.5.
     pub client_timeout_s: f64,
+    /// At SIGTERM/SIGINT, the longest wait for the braking ramp to reach zero velocity before
+    /// the daemon exits \[s\] (0 to 60). Default 2.
+    pub stop_timeout_s: f64,
 }
 
 /// `daemon.client-tasks`.
@@ -76,6 +81,7 @@ impl Default for DaemonSection {
             admins: Vec::new(),
             client_tasks: ClientTasks::Remove,
             client_timeout_s: 0.5,
+            stop_timeout_s: 2.0,
         }
     }
 }
@@ -103,6 +109,8 @@ pub struct ResolvedDaemon {
     pub admins: Vec<u64>,
     /// The tasks of a client gone for this long are popped \[s\]; `None`: kept.
     pub client_timeout: Option<std::time::Duration>,
+    /// The longest wait for the stop ramp at SIGTERM/SIGINT.
+    pub stop_timeout: std::time::Duration,
 }
 
 /// A name usable in an iceoryx2 service name: 1–48 characters of `[A-Za-z0-9_.-]`.

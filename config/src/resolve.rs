@@ -871,6 +871,15 @@ fn resolve_daemon(
     }
     let client_timeout = (timeout_ok && d.client_tasks == crate::daemon::ClientTasks::Remove)
         .then(|| std::time::Duration::from_secs_f64(d.client_timeout_s));
+    let stop_ok = d.stop_timeout_s.is_finite() && (0.0..=60.0).contains(&d.stop_timeout_s);
+    if !stop_ok {
+        s.push(
+            "daemon.stop-timeout-s",
+            K::OutOfRange { value: d.stop_timeout_s, expected: "0 to 60 s".into() },
+        );
+    }
+    let stop_timeout =
+        std::time::Duration::from_secs_f64(if stop_ok { d.stop_timeout_s } else { 0.0 });
     crate::daemon::ResolvedDaemon {
         name,
         service_prefix: d.service_prefix.clone(),
@@ -882,5 +891,6 @@ fn resolve_daemon(
         warm_up_cycles: d.warm_up_cycles,
         admins: d.admins.clone(),
         client_timeout,
+        stop_timeout,
     }
 }

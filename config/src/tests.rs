@@ -417,3 +417,15 @@ fn bad_acceleration_values_and_jerk_limits_are_refused_with_their_key() {
     assert!(ImportedLimits::from_yaml("other: 1\n", "n.y").is_err());
     assert!(ImportedLimits::from_yaml("joint_limits: [1, 2\n", "s.y").is_err());
 }
+
+#[test]
+fn the_stop_timeout_is_checked() {
+    let f = parse_str("[daemon]\nstop-timeout-s = 0.25\n", "s.toml").unwrap();
+    let r = resolve(&f, "s.toml", &facts()).unwrap();
+    assert_eq!(r.daemon.stop_timeout, std::time::Duration::from_millis(250));
+    for bad in ["-1.0", "61.0", "nan"] {
+        let f = parse_str(&format!("[daemon]\nstop-timeout-s = {bad}\n"), "s.toml").unwrap();
+        let e = resolve(&f, "s.toml", &facts()).expect_err(bad).0;
+        assert_eq!(e[0].key, "daemon.stop-timeout-s", "{bad}");
+    }
+}

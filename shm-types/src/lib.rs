@@ -210,6 +210,10 @@ pub const CMD_BRAKING: u32 = 1 << 8;
 /// lowered velocity limit): that joint brakes as hard as its acceleration limit allows.
 pub const CMD_LIMITS_GAVE_WAY: u32 = 1 << 9;
 
+/// The daemon is stopping (SIGTERM/SIGINT): with [`CMD_HOLD`], the braking ramp to zero and
+/// the hold before it exits.
+pub const CMD_STOPPING: u32 = 1 << 10;
+
 /// Flags that mean the command is not a normal solution: hold, stale, invalid input.
 pub const CMD_NOT_OK: u32 = CMD_HOLD | CMD_STALE_INPUT | CMD_INVALID_INPUT;
 

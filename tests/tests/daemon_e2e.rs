@@ -757,6 +757,94 @@ fn the_2014_rate_of_100_hz_works_and_sigint_stops_it() {
     assert!(st.success(), "hikd exit on SIGINT {st}: {err}");
 }
 
+/// SIGTERM while the robot moves: the commands brake to zero within every joint's
+/// acceleration limit (`CMD_HOLD | CMD_STOPPING | CMD_BRAKING`), their positions follow the
+/// ramp, then zero velocity (`CMD_HOLD | CMD_STOPPING`), and the daemon exits cleanly.
+#[test]
+fn sigterm_brakes_to_zero_within_the_acceleration_limits_then_exits() {
+    let prefix = prefix("stopramp");
+    let mut daemon = Daemon::start_other(&prefix);
+    let (conn, tasks, status) = daemon.connect();
+    let sim = Sim::start(&prefix, velocity_limits());
+    wait_status(&status, Duration::from_secs(60), "commanding", |s| s.runtime & RT_COMMANDING != 0);
+    let robot = hik_daemon::setup::load(&ConfigSource::parse("builtin:reem-like")).unwrap();
+    let limits = robot.kinematics.limits().to_vec();
+    let dt = robot.config.period_s;
+    let cmds = conn.command_subscriber().expect("command subscriber");
+    // A far hand target: the arm moves fast.
+    let link = "arm_left_7_link";
+    let point = [0.0, 0.0, -0.1];
+    let (pos, ori) = reachable_hand_target(link, point);
+    tasks.push(&pose_spec(link, point, pos, ori)).expect("push the hand task");
+    let moving = watch_commands(
+        &cmds,
+        Duration::from_secs(30),
+        "moving",
+        |_| {},
+        |c| {
+            c.flags & CMD_NOT_OK == 0
+                && c.velocity[..limits.len()]
+                    .iter()
+                    .zip(&limits)
+                    .any(|(v, l)| v.abs() > 0.3 * l.velocity)
+        },
+    );
+    assert_eq!(moving.flags & CMD_STOPPING, 0);
+    daemon.signal("-TERM");
+    // Every command until the exit (the subscriber keeps a few: read continuously).
+    let mut seen: Vec<Command> = Vec::new();
+    let end = Instant::now() + Duration::from_secs(20);
+    let exit = loop {
+        while let Some(c) = cmds.try_next().expect("command") {
+            seen.push(c);
+        }
+        if let Some(st) = daemon.child.try_wait().expect("poll hikd") {
+            break st;
+        }
+        assert!(Instant::now() < end, "hikd did not stop within 20 s of SIGTERM");
+        std::thread::sleep(Duration::from_micros(200));
+    };
+    while let Some(c) = cmds.try_next().ok().flatten() {
+        seen.push(c);
+    }
+    assert!(exit.success(), "hikd exit on SIGTERM {exit}: {}", daemon.stderr());
+    let first = seen.iter().position(|c| c.flags & CMD_STOPPING != 0).expect("stopping commands");
+    let ramp = &seen[first..];
+    assert!(ramp.iter().all(|c| c.flags & CMD_HOLD != 0 && c.flags & CMD_STOPPING != 0));
+    assert!(ramp[0].flags & CMD_BRAKING != 0, "moving at SIGTERM: a ramp, not a jump to zero");
+    let last = ramp.last().unwrap();
+    assert!(
+        last.flags & CMD_BRAKING == 0 && last.velocity.iter().all(|v| *v == 0.0),
+        "the last command is at zero: {last:?}"
+    );
+    // Consecutive commands (none dropped between them): within the limits, slowing down, the
+    // positions one period of the new velocity on.
+    let before = &seen[first.saturating_sub(1)..];
+    let mut pairs = 0;
+    for w in before.windows(2) {
+        if w[1].cycle != w[0].cycle + 1 || w[1].flags & CMD_STOPPING == 0 {
+            continue;
+        }
+        pairs += 1;
+        for (i, l) in limits.iter().enumerate() {
+            let (a, b) = (w[0].velocity[i], w[1].velocity[i]);
+            assert!(b.abs() <= a.abs(), "joint {i} sped up while stopping: {a} -> {b}");
+            assert!(
+                (b - a).abs() <= l.acceleration * dt * (1.0 + 1e-9),
+                "joint {i}: {} rad/s² > {}",
+                (b - a).abs() / dt,
+                l.acceleration
+            );
+            if w[0].flags & CMD_STOPPING != 0 {
+                let p = (w[0].position[i] + dt * b).clamp(l.lower, l.upper);
+                assert!((w[1].position[i] - p).abs() <= 1e-12, "joint {i}: positions off the ramp");
+            }
+        }
+    }
+    assert!(pairs > 10, "only {pairs} consecutive stopping commands read");
+    drop(sim);
+}
+
 // ---------------------------------------------------------------------------------------------
 // Faults (issue 8): processes killed with SIGKILL around a running daemon.
 

@@ -21,9 +21,9 @@
 
 use hik_shm_types::{
     CMD_BRAKING, CMD_CLAMPED, CMD_COLLISION_ROWS_DROPPED, CMD_HOLD, CMD_INVALID_INPUT,
-    CMD_LIMITS_GAVE_WAY, CMD_OVERRUN, CMD_SOLVER_FALLBACK, CMD_STALE_INPUT, CMD_TASK_ERROR,
-    Command, JointState, MAX_TASKS, ObstacleSet, STATE_HAS_BASE_POSE, STATE_VELOCITY_MEASURED,
-    Status, TaskState,
+    CMD_LIMITS_GAVE_WAY, CMD_OVERRUN, CMD_SOLVER_FALLBACK, CMD_STALE_INPUT, CMD_STOPPING,
+    CMD_TASK_ERROR, Command, JointState, MAX_TASKS, ObstacleSet, STATE_HAS_BASE_POSE,
+    STATE_VELOCITY_MEASURED, Status, TaskState,
 };
 use nalgebra::{IsometryMatrix3, Quaternion, Translation3, UnitQuaternion, Vector3};
 
@@ -64,6 +64,8 @@ pub struct Cycle {
     invalid: bool,
     counters: CycleCounters,
     last_flags: u32,
+    /// The daemon is stopping: hold (brake to zero, then zero) whatever the input.
+    stopping: bool,
 }
 
 impl Cycle {
@@ -87,6 +89,7 @@ impl Cycle {
             invalid: false,
             counters: CycleCounters::default(),
             last_flags: 0,
+            stopping: false,
             ctl,
         }
     }
@@ -120,6 +123,18 @@ impl Cycle {
     /// [`Controller::set_previous_command`]); for comparisons of two controllers at one state.
     pub fn set_previous_command(&mut self, v: &[f64]) {
         self.ctl.set_previous_command(v);
+    }
+
+    /// Stop controlling: every later command brakes to zero within the acceleration limits
+    /// and then holds (`CMD_HOLD | CMD_STOPPING`, `CMD_BRAKING` while not yet zero), as for a
+    /// shutdown. [`Self::stopped`] says when zero is reached.
+    pub fn begin_stop(&mut self) {
+        self.stopping = true;
+    }
+
+    /// Stopping, and the last command was at zero velocity (or there was never a command).
+    pub fn stopped(&self) -> bool {
+        self.stopping && self.ctl.previous_command().iter().all(|&v| v == 0.0)
     }
 
     /// `CMD_*` flags of the last command.
@@ -210,6 +225,9 @@ impl Cycle {
         if age > self.stale_after {
             flags |= CMD_STALE_INPUT | CMD_HOLD;
             self.counters.stale_cycles += 1;
+        }
+        if self.stopping {
+            flags |= CMD_STOPPING | CMD_HOLD;
         }
         if flags & CMD_HOLD == 0 {
             if self.use_measured {

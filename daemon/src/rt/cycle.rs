@@ -93,6 +93,10 @@ pub enum RtEvent {
 pub struct Shared {
     /// Set by the service thread to end the loop.
     pub stop: AtomicBool,
+    /// Set by the service thread to begin the stop ramp ([`Cycle::begin_stop`]).
+    pub brake: AtomicBool,
+    /// Set by the cycle thread once the stop ramp has reached zero velocity.
+    pub stopped: AtomicBool,
     /// The cycle counter, advanced every period (the watchdog looks at it).
     pub heartbeat: AtomicU64,
     /// Task requests answered with an error (service thread → status).
@@ -269,9 +273,15 @@ pub fn run(mut s: CycleSetup, started: std::sync::mpsc::Sender<Startup>) -> Opti
         }
         conn.end(&ports, op);
         part("joint state");
-        // The step and the command.
+        // The step and the command (the stop ramp once the service thread asks for it).
+        if s.shared.brake.load(Ordering::Relaxed) {
+            s.cycle.begin_stop();
+        }
         let t_step = now_ns();
         let has_command = s.cycle.step(cycle, now_s, overrun_pending, &mut cmd);
+        if s.cycle.stopped() {
+            s.shared.stopped.store(true, Ordering::Relaxed);
+        }
         let t_stepped = now_ns();
         part("step");
         if has_command {

@@ -133,6 +133,8 @@ fn run_inner(opts: &RunOptions, stop: &Arc<AtomicBool>) -> Result<(), String> {
     let (event_tx, mut event_rx) = rtrb::RingBuffer::<RtEvent>::new(EVENTS);
     let shared = Arc::new(Shared {
         stop: AtomicBool::new(false),
+        brake: AtomicBool::new(false),
+        stopped: AtomicBool::new(false),
         heartbeat: AtomicU64::new(0),
         rejected_requests: AtomicU64::new(0),
         expired_tasks: AtomicU64::new(0),
@@ -340,7 +342,22 @@ fn run_inner(opts: &RunOptions, stop: &Arc<AtomicBool>) -> Result<(), String> {
         std::thread::sleep(SERVICE_POLL);
     }
     system::notify(&[sd_notify::NotifyState::Stopping]);
-    info!("stopping");
+    // A controlled stop: the cycle brakes to zero within the acceleration limits and holds;
+    // the loop ends once it is at zero, or after `daemon.stop-timeout-s`.
+    let stop_timeout = robot.config.daemon.stop_timeout;
+    info!("stopping: braking to zero (at most {:.3} s)", stop_timeout.as_secs_f64());
+    shared.brake.store(true, Ordering::Relaxed);
+    let t_stop = Instant::now();
+    while failure.is_none()
+        && !shared.stopped.load(Ordering::Relaxed)
+        && !handle.is_finished()
+        && t_stop.elapsed() < stop_timeout
+    {
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    if !shared.stopped.load(Ordering::Relaxed) && failure.is_none() {
+        warn!("the stop ramp did not reach zero within {:.3} s", stop_timeout.as_secs_f64());
+    }
     shared.stop.store(true, Ordering::Relaxed);
     match handle.join() {
         Err(_) => failure = Some("the cycle thread panicked".to_owned()),
