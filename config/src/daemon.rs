@@ -8,7 +8,7 @@
 //! priority = 80               # SCHED_FIFO priority of the cycle thread, 1–99; 0: SCHED_OTHER
 //! cpus = [1]                  # CPUs the cycle thread is pinned to (default: not pinned)
 //! lock-memory = true          # mlockall(MCL_CURRENT | MCL_FUTURE) before the cycle starts
-//! stale-after-periods = 2     # hold (zero velocity) when the newest joint state is older
+//! stale-after-periods = 2     # hold (brake to zero, then zero) when the newest state is older
 //! status-rate-hz = 50.0       # status messages per second (≤ the control rate)
 //! warm-up-cycles = 200        # solves run before going real-time
 //! admins = [1, 2]             # owner tokens that may update and pop any client's task
