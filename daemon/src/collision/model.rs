@@ -238,14 +238,7 @@ impl CollisionModel {
             return None;
         }
         let base = kin.nv() - kin.limits().len();
-        let (mut norm2, mut ratio) = (0.0f64, f64::INFINITY);
-        for (r, l) in row[base..].iter().zip(kin.limits()) {
-            if *r != 0.0 {
-                norm2 += r * r;
-                ratio = ratio.min(l.acceleration / r.abs());
-            }
-        }
-        let a_pair = norm2 * ratio;
+        let a_pair = crate::control::limits::pair_acceleration(&row[base..], kin.limits());
         (a_pair > 0.0 && a_pair.is_finite())
             .then(|| -crate::control::limits::braking_velocity(margin, a_pair, self.braking_period))
     }

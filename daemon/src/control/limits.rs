@@ -77,6 +77,21 @@ pub fn braking_velocity(room: f64, accel: f64, dt: f64) -> f64 {
     (m + f) * step
 }
 
+/// The guaranteed acceleration of a rate `r · q̇` (`row` over the joint columns, one entry
+/// per limit) within one period of every joint's acceleration box: ‖r‖² min_c a_c/|r_c| over
+/// the columns with r_c ≠ 0 — what the step Δq̇ = α r with α = min_c a_cΔt/|r_c| gives, divided
+/// by Δt. 0 for a zero row.
+pub fn pair_acceleration(row: &[f64], limits: &[hik_config::resolved::JointLimits]) -> f64 {
+    let (mut norm2, mut ratio) = (0.0f64, f64::INFINITY);
+    for (r, l) in row.iter().zip(limits) {
+        if *r != 0.0 {
+            norm2 += r * r;
+            ratio = ratio.min(l.acceleration / r.abs());
+        }
+    }
+    if norm2 > 0.0 { norm2 * ratio } else { 0.0 }
+}
+
 /// How a joint's box was made.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum BoxStatus {
@@ -166,6 +181,7 @@ pub fn brake(prev: f64, accel: f64, dt: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::solver::problems::SplitMix64;
 
     /// D(v) by its definition, summed.
     fn travel(v: f64, accel: f64, dt: f64) -> f64 {
@@ -180,13 +196,8 @@ mod tests {
 
     #[test]
     fn the_braking_velocity_is_the_largest_that_stops_in_the_room() {
-        let mut rng = 0x9E37_79B9_7F4A_7C15u64;
-        let mut uniform = move || {
-            rng ^= rng << 13;
-            rng ^= rng >> 7;
-            rng ^= rng << 17;
-            (rng >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rng = SplitMix64::new(0x9E37_79B9_7F4A_7C15);
+        let mut uniform = move || rng.uniform(0.0, 1.0);
         for _ in 0..20_000 {
             let dt = [1e-3, 2.5e-3, 1e-2, 2.5e-4][(uniform() * 4.0) as usize % 4];
             let accel = 0.5 + 50.0 * uniform();
@@ -207,13 +218,8 @@ mod tests {
     /// velocity and acceleration limits.
     #[test]
     fn the_box_is_never_empty_along_its_own_commands() {
-        let mut rng = 0x2545_F491_4F6C_DD1Du64;
-        let mut uniform = move || {
-            rng ^= rng << 13;
-            rng ^= rng >> 7;
-            rng ^= rng << 17;
-            (rng >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rng = SplitMix64::new(0x2545_F491_4F6C_DD1D);
+        let mut uniform = move || rng.uniform(0.0, 1.0);
         let mut steps = 0usize;
         for _ in 0..2_000 {
             let dt = 1.0 / [100.0, 250.0, 500.0, 1000.0, 4000.0][(uniform() * 5.0) as usize % 5];

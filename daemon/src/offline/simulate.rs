@@ -990,14 +990,7 @@ fn escape_speed(
     let base = nv - kin.limits().len();
     let by_velocity: f64 =
         row[base..].iter().zip(kin.limits()).map(|(r, l)| r.abs() * l.velocity).sum();
-    let (mut norm2, mut ratio) = (0.0f64, f64::INFINITY);
-    for (r, l) in row[base..].iter().zip(kin.limits()) {
-        if *r != 0.0 {
-            norm2 += r * r;
-            ratio = ratio.min(l.acceleration / r.abs());
-        }
-    }
-    let a = norm2 * ratio;
+    let a = crate::control::limits::pair_acceleration(&row[base..], kin.limits());
     if !(a > 0.0 && a.is_finite()) {
         return 0.0;
     }
