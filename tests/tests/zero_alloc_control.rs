@@ -69,7 +69,10 @@ fn the_cycle_allocates_nothing() {
 #[test]
 fn the_wire_cycle_allocates_nothing() {
     use hik_daemon::control::{ClientTask, Cycle, Replaced};
-    use hik_shm_types::{Command, JointState, ObstacleMsg, ObstacleSet, ShapeCode, Status};
+    use hik_shm_types::{
+        CMD_STOPPING, Command, JointState, ObstacleMsg, ObstacleSet, STATE_VELOCITY_MEASURED,
+        ShapeCode, Status,
+    };
 
     let robot = hik_daemon::setup::load(&ConfigSource::parse("builtin:reem-like")).expect("loads");
     let nq = robot.kinematics.nq();
@@ -126,7 +129,19 @@ fn the_wire_cycle_allocates_nothing() {
             if k % 100 < 95 {
                 state.sequence = k;
                 state.position[3] = if k.is_multiple_of(250) { f64::NAN } else { 0.2 };
+                // Every other stretch of 200 cycles the driver reports its velocity (the box
+                // then around it).
+                if (k / 200).is_multiple_of(2) {
+                    state.flags |= STATE_VELOCITY_MEASURED;
+                    state.velocity[..nq].copy_from_slice(&cmd.velocity[..nq]);
+                } else {
+                    state.flags &= !STATE_VELOCITY_MEASURED;
+                }
                 cycle.on_joint_state(&state, k);
+            }
+            // The last 100 cycles: the stop ramp of a shutdown, then its hold.
+            if k == 1000 {
+                cycle.begin_stop();
             }
             cycle.step(k, now, false, &mut cmd);
             for (p, v) in state.position[..nq].iter_mut().zip(&cmd.velocity) {
@@ -145,6 +160,7 @@ fn the_wire_cycle_allocates_nothing() {
         }
     });
     assert_eq!(n, 0, "the wire cycle allocated {n} times");
+    assert!(cycle.last_flags() & CMD_STOPPING != 0, "the stop ramp ran: {:#x}", cycle.last_flags());
     let c = cycle.counters();
     assert!(c.stale_cycles > 0 && c.invalid_states > 0 && c.invalid_obstacles > 0, "{c:?}");
     assert!(back.len() >= 90, "tasks handed back: {}", back.len());
