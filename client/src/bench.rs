@@ -302,8 +302,15 @@ pub(crate) fn start_daemon(
     Ok(Stop(child))
 }
 
-/// A connection, a task client of `owner` and the status, once the daemon's services are up
-/// (within 30 s).
+/// How long the tools that start a daemon of their own (`bench`, `soak`, `demo`) wait for each
+/// answer to a task request: longer than [`hik_client::DEFAULT_TIMEOUT`], because that daemon
+/// has just started and shares the machine with the tool's simulated robot (and, on a loaded
+/// 2-core machine, with whatever else runs), so its first answers can be late without anything
+/// being wrong.
+pub(crate) const TOOL_TIMEOUT: Duration = Duration::from_secs(10);
+
+/// A connection, a task client of `owner` (answers within [`TOOL_TIMEOUT`]) and the status,
+/// once the daemon's services are up (within 30 s).
 pub(crate) fn connect(
     prefix: &str,
     name: &str,
@@ -313,7 +320,7 @@ pub(crate) fn connect(
     let t0 = Instant::now();
     loop {
         match (conn.tasks(owner), conn.status_subscriber()) {
-            (Ok(t), Ok(s)) => return Ok((conn, t, s)),
+            (Ok(t), Ok(s)) => return Ok((conn, t.with_timeout(TOOL_TIMEOUT), s)),
             _ if t0.elapsed() < Duration::from_secs(30) => {
                 std::thread::sleep(Duration::from_millis(50))
             }

@@ -113,7 +113,7 @@ pub fn run(a: &DemoArgs) -> Result<(), ClientError> {
     let end = Instant::now() + Duration::from_secs(30);
     let (tasks, status) = loop {
         match (conn.tasks(0xde40), conn.status_subscriber()) {
-            (Ok(t), Ok(s)) => break (t, s),
+            (Ok(t), Ok(s)) => break (t.with_timeout(crate::bench::TOOL_TIMEOUT), s),
             (Err(ClientError::NotRunning { .. }), _) | (_, Err(ClientError::NotRunning { .. }))
                 if Instant::now() < end =>
             {

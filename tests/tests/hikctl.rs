@@ -15,6 +15,14 @@ fn run(prefix: &str, args: &[&str]) -> Output {
         .expect("hikctl")
 }
 
+/// The demo, bench and soak each start a daemon at 1 kHz (in a debug build, one core's worth of
+/// work each) and a simulated robot: on CI's two cores, run at once they starve each other and
+/// the bench's figures mean nothing. They take turns.
+fn one_daemon_at_a_time() -> std::sync::MutexGuard<'static, ()> {
+    static TURN: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    TURN.lock().unwrap_or_else(|e| e.into_inner())
+}
+
 fn text(o: &Output) -> String {
     String::from_utf8_lossy(&o.stdout).into_owned() + &String::from_utf8_lossy(&o.stderr)
 }
@@ -143,6 +151,7 @@ fn hikctl_drives_a_daemon_with_its_simulator() {
 
 #[test]
 fn the_demo_runs_the_daemon_and_the_simulator_and_writes_its_report() {
+    let _turn = one_daemon_at_a_time();
     let _ = hik_tests::hikd(); // the demo starts the hikd beside hikctl
     let dir = hik_tests::TempDir::new("demo");
     let out = dir.path().join("report");
@@ -168,6 +177,7 @@ fn the_demo_runs_the_daemon_and_the_simulator_and_writes_its_report() {
 
 #[test]
 fn bench_records_the_daemon_beside_a_baseline_and_writes_its_report() {
+    let _turn = one_daemon_at_a_time();
     let _ = hik_tests::hikd();
     let dir = hik_tests::TempDir::new("bench");
     let out = dir.path().join("report");
@@ -203,6 +213,7 @@ fn bench_records_the_daemon_beside_a_baseline_and_writes_its_report() {
 /// moving obstacles and task churn every 100 ms; every check of the soak must pass.
 #[test]
 fn a_30_s_soak_passes_its_checks() {
+    let _turn = one_daemon_at_a_time();
     let _ = hik_tests::hikd();
     let dir = hik_tests::TempDir::new("soak");
     let out = dir.path().join("report");
