@@ -6,10 +6,10 @@ use std::time::{Duration, Instant};
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use hik_client::shm::{
-    self, CMD_BRAKING, CMD_CLAMPED, CMD_COLLISION_ROWS_DROPPED, CMD_HOLD, CMD_INVALID_INPUT,
-    CMD_LIMITS_GAVE_WAY, CMD_OVERRUN, CMD_SOLVER_FALLBACK, CMD_STALE_INPUT, CMD_STOPPING,
-    CMD_TASK_ERROR, JointState, ObstacleMsg, ObstacleSet, RT_COMMANDING, RT_FIFO, RT_MEMORY_LOCKED,
-    RT_PINNED, STAGES, ShapeCode, Status, TaskKindCode,
+    self, CMD_BRAKING, CMD_CLAMPED, CMD_COLLISION_ROWS_DROPPED, CMD_COLLISION_UNMET, CMD_HOLD,
+    CMD_INVALID_INPUT, CMD_LIMITS_GAVE_WAY, CMD_OVERRUN, CMD_SOLVER_FALLBACK, CMD_STALE_INPUT,
+    CMD_STOPPING, CMD_TASK_ERROR, JointState, ObstacleMsg, ObstacleSet, RT_COMMANDING, RT_FIFO,
+    RT_MEMORY_LOCKED, RT_PINNED, STAGES, ShapeCode, Status, TaskKindCode,
 };
 use hik_client::{ClientError, Connection, Task};
 
@@ -611,6 +611,7 @@ pub(crate) fn render(prefix: &str, robot: &str, s: &Status) -> String {
         (CMD_BRAKING, "braking"),
         (CMD_LIMITS_GAVE_WAY, "limits gave way"),
         (CMD_STOPPING, "stopping"),
+        (CMD_COLLISION_UNMET, "collision unmet"),
     ];
     let fl: Vec<&str> = fl.iter().filter(|(b, _)| s.flags & b != 0).map(|(_, n)| *n).collect();
     let _ = writeln!(o, "command: {}", if fl.is_empty() { "ok".to_owned() } else { fl.join(", ") });
@@ -642,12 +643,13 @@ pub(crate) fn render(prefix: &str, robot: &str, s: &Status) -> String {
     );
     let _ = writeln!(
         o,
-        "solver: {} iterations, {}; fallbacks {}; cycle allocations {} (connection set-up {})",
+        "solver: {} iterations, {}; fallbacks {}; collision unmet {}; cycle allocations {} (connection set-up {})",
         s.solver_iterations,
         ["optimal", "iteration cap", "invalid input", "suboptimal"]
             .get(s.solver_status as usize)
             .unwrap_or(&"?"),
         s.solver_fallbacks,
+        s.collision_unmet,
         s.cycle_allocations,
         s.connection_allocations
     );

@@ -38,7 +38,7 @@ pub const FLOATING_BASE_DOF: usize = 6;
 pub const MAX_VELOCITY_DOF: usize = MAX_DOF + FLOATING_BASE_DOF;
 
 /// Protocol version: the `/vN` suffix of every type name. Bump on any layout change.
-pub const PROTOCOL: u32 = 3;
+pub const PROTOCOL: u32 = 4;
 
 /// Largest number of client task slots (`control.max-tasks` is at most this).
 pub const MAX_TASKS: usize = 64;
@@ -141,13 +141,14 @@ pub fn decode_name(b: &[u8; NAME_LEN]) -> Option<&str> {
 /// [`JointState::flags`]: `base_pose` is valid (floating-base robots).
 pub const STATE_HAS_BASE_POSE: u32 = 1;
 /// [`JointState::flags`]: `velocity` is the drive's measured velocity; the daemon then bounds
-/// the next command's acceleration around it instead of around its own previous command.
+/// the next command's acceleration around it instead of around its own previous command. A
+/// non-finite one refuses the state (`CMD_INVALID_INPUT`, counted in `Status::invalid_states`).
 pub const STATE_VELOCITY_MEASURED: u32 = 1 << 1;
 
 /// `hik/<robot>/joint_state`: the robot's measured joint positions, from its driver.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("hik.JointState/v3")]
+#[type_name("hik.JointState/v4")]
 pub struct JointState {
     /// Sender's time of measurement \[ns, CLOCK_MONOTONIC\] (informative: staleness is judged
     /// by the daemon's own reception time).
@@ -214,13 +215,19 @@ pub const CMD_LIMITS_GAVE_WAY: u32 = 1 << 9;
 /// the hold before it exits.
 pub const CMD_STOPPING: u32 = 1 << 10;
 
+/// Some collision damper (a pair's approach-speed bound) could not be met within the hard
+/// limits' box (an obstacle faster than the robot can brake or escape with its acceleration
+/// limits): the collision level was solved in the least-squares sense under the box, which
+/// the command keeps. Counted in [`Status::collision_unmet`].
+pub const CMD_COLLISION_UNMET: u32 = 1 << 11;
+
 /// Flags that mean the command is not a normal solution: hold, stale, invalid input.
 pub const CMD_NOT_OK: u32 = CMD_HOLD | CMD_STALE_INPUT | CMD_INVALID_INPUT;
 
 /// `hik/<robot>/command`: the joint velocity command of one cycle.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("hik.Command/v3")]
+#[type_name("hik.Command/v4")]
 pub struct Command {
     /// Daemon time at the start of the cycle \[ns, CLOCK_MONOTONIC\].
     pub stamp_ns: u64,
@@ -357,7 +364,7 @@ pub const TASK_FEED_FORWARD: u32 = 1 << 2;
 /// What a task is: kind, frame, target, rows.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("hik.TaskSpec/v3")]
+#[type_name("hik.TaskSpec/v4")]
 pub struct TaskSpec {
     /// [`TaskKindCode`].
     pub kind: u32,
@@ -439,7 +446,7 @@ impl TaskSpec {
 /// `hik/<robot>/tasks` request.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("hik.TaskRequest/v3")]
+#[type_name("hik.TaskRequest/v4")]
 pub struct TaskRequest {
     /// [`TaskOp`].
     pub op: u32,
@@ -554,7 +561,7 @@ impl ResultCode {
 /// One entry of a task list.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("hik.TaskInfo/v3")]
+#[type_name("hik.TaskInfo/v4")]
 pub struct TaskInfo {
     /// Task id.
     pub id: u32,
@@ -581,7 +588,7 @@ impl TaskInfo {
 /// `hik/<robot>/tasks` response.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("hik.TaskResponse/v3")]
+#[type_name("hik.TaskResponse/v4")]
 pub struct TaskResponse {
     /// [`ResultCode`].
     pub code: u32,
@@ -638,7 +645,7 @@ impl ShapeCode {
 /// One obstacle of an [`ObstacleSet`].
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("hik.Obstacle/v3")]
+#[type_name("hik.Obstacle/v4")]
 pub struct ObstacleMsg {
     /// The publisher's id of this obstacle: a later message with the same id replaces it.
     pub id: u32,
@@ -675,7 +682,7 @@ impl ObstacleMsg {
 /// `hik/<robot>/obstacles`: obstacles to add or refresh (by id), each with a time to live.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("hik.ObstacleSet/v3")]
+#[type_name("hik.ObstacleSet/v4")]
 pub struct ObstacleSet {
     /// Sender's time \[ns, CLOCK_MONOTONIC\] (informative).
     pub stamp_ns: u64,
@@ -700,7 +707,7 @@ impl ObstacleSet {
 /// Per-task part of [`Status`].
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("hik.TaskState/v3")]
+#[type_name("hik.TaskState/v4")]
 pub struct TaskState {
     /// Task id.
     pub id: u32,
@@ -725,7 +732,7 @@ impl TaskState {
 /// Timing statistics of one quantity since start \[ns\].
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("hik.TimeStats/v3")]
+#[type_name("hik.TimeStats/v4")]
 pub struct TimeStats {
     /// Median.
     pub p50_ns: u64,
@@ -759,7 +766,7 @@ pub const RT_COMMANDING: u32 = 1 << 3;
 /// `hik/<robot>/status`, published at `daemon.status-rate-hz`.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("hik.Status/v3")]
+#[type_name("hik.Status/v4")]
 pub struct Status {
     /// Daemon time \[ns, CLOCK_MONOTONIC\].
     pub stamp_ns: u64,
@@ -800,6 +807,9 @@ pub struct Status {
     pub expired_tasks: u64,
     /// Cycles where the solver did not certify optimality.
     pub solver_fallbacks: u64,
+    /// Cycles whose command could not meet every collision damper within the hard limits
+    /// ([`CMD_COLLISION_UNMET`]).
+    pub collision_unmet: u64,
     /// Heap allocations made by the cycle thread since it went real-time outside iceoryx2's
     /// send and receive calls (0 by design).
     pub cycle_allocations: u64,
@@ -843,6 +853,7 @@ impl Status {
             rejected_requests: 0,
             expired_tasks: 0,
             solver_fallbacks: 0,
+            collision_unmet: 0,
             cycle_allocations: 0,
             connection_allocations: 0,
             wake: TimeStats::ZERO,
@@ -956,6 +967,7 @@ pub fn layout_json() -> String {
             rejected_requests,
             expired_tasks,
             solver_fallbacks,
+            collision_unmet,
             cycle_allocations,
             connection_allocations,
             wake,

@@ -128,6 +128,7 @@ fn every_message_is_dense_in_declaration_order() {
         rejected_requests: u64,
         expired_tasks: u64,
         solver_fallbacks: u64,
+        collision_unmet: u64,
         cycle_allocations: u64,
         connection_allocations: u64,
         wake: TimeStats,
@@ -142,7 +143,7 @@ fn every_message_is_dense_in_declaration_order() {
 #[test]
 fn sizes_are_pinned() {
     // The sizes a mirror (C, Python ctypes) must have at this protocol version.
-    assert_eq!(PROTOCOL, 3, "sizes below are those of protocol 3 (the same as protocol 2)");
+    assert_eq!(PROTOCOL, 4, "sizes below are those of protocol 4");
     assert_eq!(size_of::<JointState>(), 24 + 56 + 2 * 8 * MAX_DOF);
     assert_eq!(size_of::<Command>(), 40 + 8 * (MAX_VELOCITY_DOF + MAX_DOF));
     assert_eq!(

@@ -139,11 +139,13 @@ fn arbitrary_joint_states_are_refused_or_used_never_a_bad_command() {
         } else {
             let mut s = rig.state;
             for _ in 0..1 + r.next_u64() % 3 {
-                let i = (r.next_u64() % (2 * rig.nq as u64 + 2)) as usize;
+                let i = (r.next_u64() % (2 * rig.nq as u64 + 3)) as usize;
                 match i {
                     _ if i < rig.nq => s.position[i] = hostile(&mut r),
                     _ if i < 2 * rig.nq => s.velocity[i - rig.nq] = hostile(&mut r),
                     _ if i == 2 * rig.nq => s.dof = r.next_u64() as u32,
+                    // Half of these say the (hostile) velocities are measured.
+                    _ if i == 2 * rig.nq + 1 => s.flags = r.next_u64() as u32 & 3,
                     _ => s.sequence = r.next_u64(),
                 }
             }

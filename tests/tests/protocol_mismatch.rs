@@ -51,7 +51,7 @@ fn another_protocol_version_is_named_not_misread() {
     match c.status_subscriber() {
         Err(e @ ClientError::ProtocolMismatch { .. }) => {
             let text = e.to_string();
-            assert!(text.contains("hik.Status/v0") && text.contains("hik.Status/v3"), "{text}");
+            assert!(text.contains("hik.Status/v0") && text.contains("hik.Status/v4"), "{text}");
             assert!(text.contains("different hik versions"), "{text}");
         }
         Err(e) => panic!("expected a protocol mismatch, got {e}"),
@@ -61,7 +61,7 @@ fn another_protocol_version_is_named_not_misread() {
         Err(ClientError::ProtocolMismatch { ours, theirs, .. }) => {
             assert_eq!(
                 (ours.as_str(), theirs.as_str()),
-                ("hik.TaskRequest/v3", "hik.TaskRequest/v0")
+                ("hik.TaskRequest/v4", "hik.TaskRequest/v0")
             );
         }
         Err(e) => panic!("expected a protocol mismatch, got {e}"),

@@ -88,6 +88,11 @@ fn static_arm_moving_obstacle_at_every_escapable_speed() {
                 assert!(m >= -1e-3, "{v} m/s < {e:.3} m/s: {} {m:+.4} m", r.items[i].name);
             }
         }
+        // A run that loses d_s said so while it happened: its commands were flagged
+        // CMD_COLLISION_UNMET (the dampers solved in the least-squares sense under the box).
+        if r.min_margin().0 < -1e-3 {
+            assert!(r.unmet_steps() > 0, "obstacle {v} m/s: d_s lost without a flag");
+        }
         // Below the escape speed of every body it brought within 5 mm of d_s: no oscillation,
         // no chatter, no fallback either.
         if r.escapable(5e-3) == Some(true) {

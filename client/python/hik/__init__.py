@@ -21,7 +21,7 @@ import time
 
 import iceoryx2 as iox2
 
-PROTOCOL = 3
+PROTOCOL = 4
 MAX_DOF = 64
 MAX_VELOCITY_DOF = MAX_DOF + 6
 MAX_TASKS = 64
@@ -116,7 +116,8 @@ class Status(ctypes.Structure):
         ("collision_rows_dropped", u32), ("obstacles", u32), ("min_self_distance", f64),
         ("min_obstacle_distance", f64), ("overruns", u64), ("skipped_periods", u64),
         ("stale_cycles", u64), ("invalid_states", u64), ("invalid_obstacles", u64),
-        ("rejected_requests", u64), ("expired_tasks", u64), ("solver_fallbacks", u64), ("cycle_allocations", u64),
+        ("rejected_requests", u64), ("expired_tasks", u64), ("solver_fallbacks", u64),
+        ("collision_unmet", u64), ("cycle_allocations", u64),
         ("connection_allocations", u64), ("wake", TimeStats), ("compute", TimeStats),
         ("stages", TimeStats * 5), ("task_count", u32), ("runtime", u32),
         ("tasks", TaskState * MAX_TASKS),
@@ -136,6 +137,7 @@ SHAPE_SPHERE, SHAPE_CAPSULE, SHAPE_BOX = 1, 2, 3
 CMD_HOLD, CMD_STALE_INPUT, CMD_INVALID_INPUT = 1, 2, 16
 CMD_OVERRUN, CMD_SOLVER_FALLBACK, CMD_CLAMPED, CMD_TASK_ERROR = 4, 8, 32, 64
 CMD_COLLISION_ROWS_DROPPED, CMD_BRAKING, CMD_LIMITS_GAVE_WAY, CMD_STOPPING = 128, 256, 512, 1024
+CMD_COLLISION_UNMET = 2048
 STATE_HAS_BASE_POSE, STATE_VELOCITY_MEASURED = 1, 2
 RESULT_CODES = {
     0: "ok", 1: "unknown operation", 2: "unknown task kind", 3: "unknown frame", 4: "bad level",

@@ -4,8 +4,9 @@
 //! robot through the same code. Allocates nothing after [`Cycle::new`].
 //!
 //! Input rules:
-//! - A joint state with the wrong joint count or a non-finite number is refused (counted,
-//!   flagged `CMD_INVALID_INPUT`); the cycle holds until a valid one arrives.
+//! - A joint state with the wrong joint count or a non-finite position (or, when flagged
+//!   `STATE_VELOCITY_MEASURED`, a non-finite velocity) is refused (counted, flagged
+//!   `CMD_INVALID_INPUT`); the cycle holds until a valid one arrives.
 //! - A joint state older than `stale_after` periods (by the cycle counter at reception) holds
 //!   the robot (`CMD_HOLD | CMD_STALE_INPUT`); a fresh one resumes by itself.
 //! - A hold is a controlled stop: the velocity ramps to zero within each joint's
@@ -20,9 +21,9 @@
 //! previous command's positions plus one period of velocity (they follow the ramp).
 
 use hik_shm_types::{
-    CMD_BRAKING, CMD_CLAMPED, CMD_COLLISION_ROWS_DROPPED, CMD_HOLD, CMD_INVALID_INPUT,
-    CMD_LIMITS_GAVE_WAY, CMD_OVERRUN, CMD_SOLVER_FALLBACK, CMD_STALE_INPUT, CMD_STOPPING,
-    CMD_TASK_ERROR, Command, JointState, MAX_TASKS, ObstacleSet, STATE_HAS_BASE_POSE,
+    CMD_BRAKING, CMD_CLAMPED, CMD_COLLISION_ROWS_DROPPED, CMD_COLLISION_UNMET, CMD_HOLD,
+    CMD_INVALID_INPUT, CMD_LIMITS_GAVE_WAY, CMD_OVERRUN, CMD_SOLVER_FALLBACK, CMD_STALE_INPUT,
+    CMD_STOPPING, CMD_TASK_ERROR, Command, JointState, MAX_TASKS, ObstacleSet, STATE_HAS_BASE_POSE,
     STATE_VELOCITY_MEASURED, Status, TaskState,
 };
 use nalgebra::{IsometryMatrix3, Quaternion, Translation3, UnitQuaternion, Vector3};
@@ -41,6 +42,8 @@ pub struct CycleCounters {
     pub invalid_obstacles: u64,
     /// Solves without a certificate of optimality.
     pub solver_fallbacks: u64,
+    /// Commands that could not meet every collision damper within the hard limits.
+    pub collision_unmet: u64,
 }
 
 /// The controller with input checking, staleness, obstacles and command assembly.
@@ -154,7 +157,11 @@ impl Cycle {
         let kin = self.ctl.kinematics();
         let floating = kin.floating_base();
         let ok_len = usize::try_from(s.dof).is_ok_and(|d| d == nq);
-        let ok_values = ok_len && s.position[..nq].iter().all(|v| v.is_finite());
+        // A measured velocity (flagged) is part of the state: a non-finite one refuses it.
+        let ok_values = ok_len
+            && s.position[..nq].iter().all(|v| v.is_finite())
+            && (s.flags & STATE_VELOCITY_MEASURED == 0
+                || s.velocity[..nq].iter().all(|v| v.is_finite()));
         let base = if floating { base_pose(s) } else { None };
         if !ok_values || (floating && base.is_none()) {
             self.counters.invalid_states += 1;
@@ -167,8 +174,7 @@ impl Cycle {
         self.q.copy_from_slice(&s.position[..nq]);
         let nv = self.qdot.len();
         let base = nv - nq.min(nv);
-        let measured = s.flags & STATE_VELOCITY_MEASURED != 0
-            && s.velocity[..nq].iter().all(|v| v.is_finite());
+        let measured = s.flags & STATE_VELOCITY_MEASURED != 0;
         if measured {
             self.measured[..base].fill(0.0);
             self.measured[base..].copy_from_slice(&s.velocity[..nq]);
@@ -253,6 +259,10 @@ impl Cycle {
             if f.limits_gave_way {
                 flags |= CMD_LIMITS_GAVE_WAY;
             }
+            if f.collision_unmet {
+                flags |= CMD_COLLISION_UNMET;
+                self.counters.collision_unmet += 1;
+            }
         } else {
             // Stale or invalid input: the controlled stop, from the previous command.
             self.ctl.brake(&mut self.qdot);
@@ -303,6 +313,7 @@ impl Cycle {
         st.invalid_states = self.counters.invalid_states;
         st.invalid_obstacles = self.counters.invalid_obstacles;
         st.solver_fallbacks = self.counters.solver_fallbacks;
+        st.collision_unmet = self.counters.collision_unmet;
         let mut n = 0;
         for slot in 0..self.ctl.max_tasks().min(MAX_TASKS) {
             let Some(t) = self.ctl.slot(slot) else { continue };

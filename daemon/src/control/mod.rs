@@ -97,6 +97,10 @@ pub struct StepFlags {
     /// joint past its position limit or too fast to stop before it, a command beyond a
     /// lowered velocity limit); the command brakes as hard as allowed (see [`limits`]).
     pub limits_gave_way: bool,
+    /// Some collision damper could not be met within the hard limits' box: the collision
+    /// level was solved in the least-squares sense under the box (the command keeps the box;
+    /// see [`Controller::collision_unmet`]).
+    pub collision_unmet: bool,
 }
 
 /// Why [`Controller::from_robot`] failed.
@@ -578,8 +582,31 @@ impl Controller {
             command[c] = w;
         }
         self.prev.copy_from_slice(command);
+        flags.collision_unmet = self.collision_unmet(command);
         self.times.solve_ns = nanos(t3.elapsed());
         flags
+    }
+
+    /// Whether `command` leaves a collision row (level 1) of the last step violated beyond
+    /// rounding: 1e-9 of the row's bound and of its terms `|a_i x_i|`. The solver's
+    /// lexicographic order puts level 0 (the box) first, so a damper that no command within
+    /// the box meets is solved in the least-squares sense (its violation as small as the box
+    /// allows) and the box is kept whole; this says when that happened.
+    fn collision_unmet(&self, command: &[f64]) -> bool {
+        self.hqp.level_rows(1).any(|j| {
+            let (lo, hi) = self.hqp.bounds(j);
+            if lo == f64::NEG_INFINITY && hi == f64::INFINITY {
+                return false;
+            }
+            let (v, s) = self
+                .hqp
+                .row(j)
+                .iter()
+                .zip(command)
+                .fold((0.0, 0.0), |(v, s), (a, x)| (v + a * x, s + (a * x).abs()));
+            let tol = 1e-9 * (1.0 + s + if lo.is_finite() { lo.abs() } else { hi.abs() });
+            lo - v > tol || v - hi > tol
+        })
     }
 
     /// The command of a controlled stop (a category-2 stop's ramp): the previous command moved

@@ -124,8 +124,9 @@ fn the_configured_controller_runs() {
 mod cycle {
     //! The wire-level cycle: input checks, staleness, hold and resume, command assembly.
     use hik_shm_types::{
-        CMD_BRAKING, CMD_HOLD, CMD_INVALID_INPUT, CMD_NOT_OK, CMD_OVERRUN, CMD_STALE_INPUT,
-        Command, JointState, MAX_OBSTACLES, ObstacleMsg, ObstacleSet, ShapeCode, Status,
+        CMD_BRAKING, CMD_COLLISION_UNMET, CMD_HOLD, CMD_INVALID_INPUT, CMD_NOT_OK, CMD_OVERRUN,
+        CMD_STALE_INPUT, Command, JointState, MAX_OBSTACLES, ObstacleMsg, ObstacleSet,
+        STATE_VELOCITY_MEASURED, ShapeCode, Status,
     };
 
     use super::*;
@@ -159,12 +160,19 @@ mod cycle {
         let mut huge = state(nq, 4, 0.0);
         huge.dof = u32::MAX;
         assert!(!c.on_joint_state(&huge, 0));
-        assert_eq!(c.counters().invalid_states, 4);
+        // A flagged measured velocity is part of the state; an unflagged one is not read.
+        let mut bad_velocity = state(nq, 5, 0.0);
+        bad_velocity.flags = STATE_VELOCITY_MEASURED;
+        bad_velocity.velocity[nq - 1] = f64::NAN;
+        assert!(!c.on_joint_state(&bad_velocity, 0), "non-finite measured velocity");
+        assert_eq!(c.counters().invalid_states, 5);
         assert!(!c.step(0, 0.0, false, &mut cmd), "still no valid state");
-        assert!(c.on_joint_state(&state(nq, 5, 0.2), 1));
+        bad_velocity.flags = 0;
+        assert!(c.on_joint_state(&bad_velocity, 0), "velocity not flagged as measured: unread");
+        assert!(c.on_joint_state(&state(nq, 6, 0.2), 1));
         assert!(c.step(1, 0.0, false, &mut cmd));
         assert_eq!(cmd.flags & CMD_NOT_OK, 0, "{:#x}", cmd.flags);
-        assert_eq!((cmd.state_sequence, cmd.cycle, cmd.dof as usize), (5, 1, nq));
+        assert_eq!((cmd.state_sequence, cmd.cycle, cmd.dof as usize), (6, 1, nq));
         // A refused state after a valid one holds. The first command from rest was at most
         // one period of acceleration, so the stop takes one period: zero velocity at once,
         // at the last command's positions.
@@ -337,6 +345,123 @@ mod cycle {
         assert!(c.step(1, 1.0, false, &mut cmd), "expires at reception + ttl");
         c.fill_status(&mut st);
         assert_eq!((st.obstacles, st.min_obstacle_distance), (0, f64::INFINITY));
+    }
+
+    /// An obstacle rushing at the robot (1–3 m/s) just outside d_s, the robot at rest: no
+    /// command within the hard limits' box (one period of acceleration from zero) meets the
+    /// damper. The command is flagged and counted, lies in the box, and leaves the collision
+    /// level's violation no larger than any of 400 random points of the box do (the
+    /// least-squares optimum under the box, which HCOD's order gives). Where the damper is met,
+    /// no flag.
+    #[test]
+    fn a_damper_the_box_cannot_meet_is_flagged_and_leaves_the_box_intact() {
+        let mut rng = SplitMix64::new(0xC0_11DE);
+        let (mut unmet, mut met) = (0, 0);
+        for run in 0..12 {
+            let (mut c, nq) = cycle(2);
+            let nv = c.controller().kinematics().nv();
+            let ds = c.controller().collision_ref().obstacle_params().safety_distance;
+            let q: Vec<f64> = c
+                .controller()
+                .kinematics()
+                .limits()
+                .iter()
+                .map(|l| rng.uniform(-0.4, 0.4).clamp(l.lower + 0.05, l.upper - 0.05))
+                .collect();
+            let mut st = state(nq, 1, 0.0);
+            st.position[..nq].copy_from_slice(&q);
+            assert!(c.on_joint_state(&st, 0));
+            let mut cmd = Command::zeroed();
+            assert!(c.step(0, 0.0, false, &mut cmd));
+            let link = ["arm_right_7_link", "arm_left_7_link"][run % 2];
+            let kin = c.controller().kinematics();
+            let hand = kin.point_world(kin.link_id(link).unwrap(), &Vector3::zeros());
+            let dir = loop {
+                let d = Vector3::new(
+                    rng.uniform(-1.0, 1.0),
+                    rng.uniform(-1.0, 1.0),
+                    rng.uniform(-1.0, 1.0),
+                );
+                if (0.2..1.0).contains(&d.norm()) {
+                    break d.normalize();
+                }
+            };
+            let sphere = |p: Vector3<f64>, v: Vector3<f64>| {
+                let mut set = ObstacleSet::empty();
+                set.count = 1;
+                set.obstacles[0] = ObstacleMsg {
+                    id: 1,
+                    shape: ShapeCode::Sphere as u32,
+                    size: [0.05, 0.0, 0.0],
+                    position: p.into(),
+                    linear_velocity: v.into(),
+                    ttl_s: 10.0,
+                    ..ObstacleMsg::EMPTY
+                };
+                set
+            };
+            // Find the distance, then bring the sphere to 2 mm outside d_s, rushing in.
+            let mut p = hand + dir * 0.3;
+            // Every third run slower than the damper allows at 2 mm (ξ·2 mm/(d_i − d_s)).
+            let speed = if run % 3 == 2 { rng.uniform(0.0, 0.01) } else { rng.uniform(1.0, 3.0) };
+            let mut status = Status::zeroed();
+            for k in 1..4 {
+                assert_eq!(c.on_obstacles(&sphere(p, Vector3::zeros()), 0.0), 0);
+                assert!(c.on_joint_state(&st, k));
+                c.set_previous_command(&vec![0.0; nv]);
+                assert!(c.step(k, 0.0, false, &mut cmd));
+                c.fill_status(&mut status);
+                p -= dir * (status.min_obstacle_distance - ds - 0.002);
+            }
+            assert_eq!(c.on_obstacles(&sphere(p, -dir * speed), 0.0), 0);
+            assert!(c.on_joint_state(&st, 4));
+            c.set_previous_command(&vec![0.0; nv]);
+            assert!(c.step(4, 0.0, false, &mut cmd));
+            c.fill_status(&mut status);
+            let (lo, hi) = c.controller().limits_box();
+            for i in 0..nv {
+                let v = cmd.velocity[i];
+                assert!(
+                    lo[i] <= v && v <= hi[i],
+                    "run {run} joint {i}: {v} not in [{}, {}]",
+                    lo[i],
+                    hi[i]
+                );
+            }
+            let h = c.controller().solver();
+            let violation = |x: &[f64]| -> f64 {
+                h.level_rows(1)
+                    .map(|j| {
+                        let (l, u) = h.bounds(j);
+                        let a: f64 = h.row(j).iter().zip(x).map(|(r, x)| r * x).sum();
+                        ((l - a).max(0.0) + (a - u).max(0.0)).powi(2)
+                    })
+                    .sum::<f64>()
+                    .sqrt()
+            };
+            let at_cmd = violation(&cmd.velocity[..nv]);
+            if cmd.flags & CMD_COLLISION_UNMET != 0 {
+                unmet += 1;
+                assert!(at_cmd > 0.0, "run {run}: flagged but met");
+                assert_eq!(status.collision_unmet, c.counters().collision_unmet);
+                assert!(status.collision_unmet >= 1);
+                let mut x = vec![0.0; nv];
+                for _ in 0..400 {
+                    for i in 0..nv {
+                        x[i] = rng.uniform(lo[i], hi[i]);
+                    }
+                    let v = violation(&x);
+                    assert!(
+                        at_cmd <= v * (1.0 + 1e-9) + 1e-12,
+                        "run {run}: {at_cmd} > {v} at a box point"
+                    );
+                }
+            } else {
+                met += 1;
+                assert!(at_cmd <= 1e-9, "run {run}: unflagged violation {at_cmd}");
+            }
+        }
+        assert!(unmet >= 6 && met >= 2, "{unmet} of 12 runs could not meet the damper, {met} did");
     }
 
     #[test]

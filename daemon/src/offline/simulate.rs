@@ -272,6 +272,12 @@ pub struct Trace {
 }
 
 impl Trace {
+    /// Steps whose command could not meet every collision damper within the hard limits
+    /// (`CMD_COLLISION_UNMET`).
+    pub fn unmet_steps(&self) -> usize {
+        self.flags.iter().filter(|&&f| f & hik_shm_types::CMD_COLLISION_UNMET != 0).count()
+    }
+
     /// Smallest margin to the safety distance over the run and the item \[m\] (d − d_s).
     pub fn min_margin(&self) -> (f64, usize) {
         let mut best = (f64::INFINITY, 0);
@@ -1143,13 +1149,14 @@ pub fn summary(o: &Outcome) -> String {
         let (m, i) = r.min_margin();
         let _ = writeln!(
             s,
-            "  {:<18} min d − d_s {:+.4} m ({}), crossings of d_s {}, velocity reversals {}, solver fallbacks {}, max |q̈|/a_max {:.3}{}",
+            "  {:<18} min d − d_s {:+.4} m ({}), crossings of d_s {}, velocity reversals {}, solver fallbacks {}, dampers unmet {} steps, max |q̈|/a_max {:.3}{}",
             if r.label.is_empty() { "run" } else { &r.label },
             m,
             r.items.get(i).map_or("-", |it| it.name.as_str()),
             r.max_crossings(CROSSING_BAND),
             r.reversals(),
             r.fallbacks,
+            r.unmet_steps(),
             r.max_acceleration_ratio().0,
             r.escape_speed().map_or(String::new(), |(v, i)| format!(
                 ", escape speed {v:.3} m/s ({}, where it came within reach)",

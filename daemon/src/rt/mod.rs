@@ -432,6 +432,7 @@ fn write_report(path: &std::path::Path, r: &cycle::CycleReport, rate: f64) -> st
         "stale_cycles": s.stale_cycles,
         "invalid_states": s.invalid_states,
         "solver_fallbacks": s.solver_fallbacks,
+        "collision_unmet": s.collision_unmet,
         "cycle_allocations": s.cycle_allocations,
         "connection_allocations": s.connection_allocations,
         "runtime_bits": s.runtime,
