@@ -13,8 +13,9 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use hdrhistogram::Histogram;
-use hik_client::shm::{JointState, RT_FIFO};
+use hik_client::shm::{CMD_OVERRUN, Command, JointState, RT_FIFO};
 use hik_client::{ClientError, Connection, Task};
+use hik_daemon::offline::drive::{Drive, DriveModel};
 use nix::sys::time::TimeSpec;
 use nix::time::{ClockId, ClockNanosleepFlags, clock_gettime, clock_nanosleep};
 
@@ -34,6 +35,8 @@ pub struct BenchArgs {
     pub robot: String,
     /// The shared data directory (for `talos`).
     pub shared: PathBuf,
+    /// How the simulated robot's joints follow the commands.
+    pub drive: DriveModel,
 }
 
 pub(crate) fn err(msg: impl Into<String>) -> ClientError {
@@ -91,20 +94,26 @@ fn baseline(rate: f64, priority: u8, stop: &AtomicBool) -> (Histogram<u64>, bool
 
 /// The robot: integrates the commands, publishes the state every period, and records the time
 /// from publishing a state to receiving the command that answers it.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn robot(
     prefix: &str,
     name: &str,
     initial: Vec<f64>,
     rate: f64,
+    drive: DriveModel,
+    limits: &[(f64, f64)],
     stop: &AtomicBool,
     lat: &Mutex<Histogram<u64>>,
     bad: &AtomicU64,
-) -> Result<(), ClientError> {
+) -> Result<CommandCheck, ClientError> {
     let n = initial.len();
     let c = Connection::open(prefix, name)?;
     let state = c.joint_state_publisher()?;
     let cmds = c.command_subscriber()?;
     let dt = 1.0 / rate;
+    let amax: Vec<f64> = limits.iter().map(|l| l.1).collect();
+    let mut joints = Drive::new(drive, dt, &amax).map_err(|e| err(e.to_string()))?;
+    let mut check = CommandCheck::new(limits, dt);
     let mut q = initial;
     let mut v = vec![0.0; n];
     let mut sent_log = SentLog { sent: vec![0; 4096], answered: vec![false; 4096] };
@@ -112,10 +121,8 @@ pub(crate) fn robot(
     let period = Duration::from_secs_f64(dt);
     let mut next = Instant::now();
     while !stop.load(Ordering::Relaxed) {
-        drain(&cmds, seq, &mut sent_log, &mut v, lat, bad)?;
-        for (qi, vi) in q.iter_mut().zip(&v) {
-            *qi += vi * dt;
-        }
+        drain(&cmds, seq, &mut sent_log, &mut v, lat, bad, &mut check)?;
+        joints.step(&v, &mut q);
         seq += 1;
         let mut s = JointState::zeroed();
         s.sequence = seq;
@@ -135,13 +142,111 @@ pub(crate) fn robot(
                 next = next.max(now - period);
                 break;
             }
-            drain(&cmds, seq, &mut sent_log, &mut v, lat, bad)?;
+            drain(&cmds, seq, &mut sent_log, &mut v, lat, bad, &mut check)?;
             std::thread::sleep(
                 Duration::from_micros(50).min(next.saturating_duration_since(Instant::now())),
             );
         }
     }
-    Ok(())
+    Ok(check)
+}
+
+/// The drive limits of a recorded command stream: every command's |q̇| against the velocity
+/// limits, and every change between two consecutive commands (cycle numbers one apart, or
+/// the first after an overrun, which the daemon builds around the command before it)
+/// against the acceleration limits, |Δq̇| / (a_max Δt). Pairs with a command missing between
+/// them (the subscriber's buffer) are counted apart, not checked.
+#[derive(Debug, Clone)]
+pub(crate) struct CommandCheck {
+    vmax: Vec<f64>,
+    amax_dt: Vec<f64>,
+    last: Option<(u64, Vec<f64>)>,
+    /// Commands seen.
+    pub commands: u64,
+    /// Consecutive pairs checked.
+    pub pairs: u64,
+    /// Pairs with a command missing between them.
+    pub gaps: u64,
+    /// The largest |q̇_c| / v_max,c.
+    pub max_velocity_ratio: f64,
+    /// The largest |Δq̇_c| / (a_max,c Δt).
+    pub max_acceleration_ratio: f64,
+}
+
+impl CommandCheck {
+    /// For joints with (velocity, acceleration) limits `limits` at period `dt` \[s\].
+    pub(crate) fn new(limits: &[(f64, f64)], dt: f64) -> Self {
+        Self {
+            vmax: limits.iter().map(|l| l.0).collect(),
+            amax_dt: limits.iter().map(|l| l.1 * dt).collect(),
+            last: None,
+            commands: 0,
+            pairs: 0,
+            gaps: 0,
+            max_velocity_ratio: 0.0,
+            max_acceleration_ratio: 0.0,
+        }
+    }
+
+    /// Take the next command received.
+    pub(crate) fn record(&mut self, cmd: &Command) {
+        let n = self.vmax.len();
+        if cmd.dof as usize != n || (cmd.nv as usize) < n {
+            return;
+        }
+        let base = cmd.nv as usize - n;
+        let v = &cmd.velocity[base..base + n];
+        self.commands += 1;
+        for c in 0..n {
+            self.max_velocity_ratio = self.max_velocity_ratio.max(v[c].abs() / self.vmax[c]);
+        }
+        if let Some((cycle, prev)) = &mut self.last {
+            if cmd.cycle == *cycle + 1 || (cmd.cycle > *cycle && cmd.flags & CMD_OVERRUN != 0) {
+                self.pairs += 1;
+                for c in 0..n {
+                    let r = (v[c] - prev[c]).abs() / self.amax_dt[c];
+                    self.max_acceleration_ratio = self.max_acceleration_ratio.max(r);
+                }
+            } else if cmd.cycle > *cycle {
+                self.gaps += 1;
+            }
+            *cycle = cmd.cycle;
+            prev.copy_from_slice(v);
+        } else {
+            self.last = Some((cmd.cycle, v.to_vec()));
+        }
+    }
+
+    /// Within the limits, 1e-9 relative, with at least one pair checked.
+    pub(crate) fn ok(&self) -> bool {
+        self.pairs > 0
+            && self.max_velocity_ratio <= 1.0 + 1e-9
+            && self.max_acceleration_ratio <= 1.0 + 1e-9
+    }
+
+    /// One line for a report.
+    pub(crate) fn line(&self) -> String {
+        format!(
+            "commands {} ({} consecutive pairs, {} gaps): max |q̇|/v_max {:.6}, max |Δq̇|/(a_max Δt) {:.6}",
+            self.commands,
+            self.pairs,
+            self.gaps,
+            self.max_velocity_ratio,
+            self.max_acceleration_ratio
+        )
+    }
+
+    /// For the JSON report.
+    pub(crate) fn json(&self) -> serde_json::Value {
+        serde_json::json!({
+            "commands": self.commands,
+            "pairs": self.pairs,
+            "gaps": self.gaps,
+            "max_velocity_ratio": self.max_velocity_ratio,
+            "max_acceleration_ratio": self.max_acceleration_ratio,
+            "within_limits": self.ok(),
+        })
+    }
 }
 
 /// Publication times of the last 4096 states, and whether each was answered yet.
@@ -159,8 +264,10 @@ fn drain(
     v: &mut [f64],
     lat: &Mutex<Histogram<u64>>,
     bad: &AtomicU64,
+    check: &mut CommandCheck,
 ) -> Result<(), ClientError> {
     while let Some(cmd) = cmds.try_next()? {
+        check.record(&cmd);
         let (nv, dof) =
             ((cmd.nv as usize).min(cmd.velocity.len()), (cmd.dof as usize).min(cmd.position.len()));
         if !(cmd.velocity[..nv].iter().chain(&cmd.position[..dof]).all(|x| x.is_finite())) {
@@ -342,6 +449,8 @@ pub fn run(a: &BenchArgs) -> Result<(), ClientError> {
     let model = hik_daemon::setup::load(&hik_config::ConfigSource::File(config.clone()))
         .map_err(|e| err(e.to_string()))?;
     let initial = model.config.control.posture_reference.clone();
+    let limits: Vec<(f64, f64)> =
+        model.kinematics.limits().iter().map(|l| (l.velocity, l.acceleration)).collect();
     // The hands' positions at the posture: the targets circle around them.
     let mut kin = model.kinematics.clone();
     kin.update(&initial);
@@ -361,7 +470,7 @@ pub fn run(a: &BenchArgs) -> Result<(), ClientError> {
     let lat = Arc::new(Mutex::new(hist()));
     let bad = Arc::new(AtomicU64::new(0));
     let sim = {
-        let (stop, lat, prefix, r, name, q0, bad) = (
+        let (stop, lat, prefix, r, name, q0, bad, drive, limits) = (
             stop.clone(),
             lat.clone(),
             prefix.clone(),
@@ -369,8 +478,10 @@ pub fn run(a: &BenchArgs) -> Result<(), ClientError> {
             name.clone(),
             initial.clone(),
             bad.clone(),
+            a.drive,
+            limits.clone(),
         );
-        std::thread::spawn(move || robot(&prefix, &name, q0, r, &stop, &lat, &bad))
+        std::thread::spawn(move || robot(&prefix, &name, q0, r, drive, &limits, &stop, &lat, &bad))
     };
     let base = {
         let (stop, r, p) = (stop.clone(), a.rate, a.priority);
@@ -439,7 +550,7 @@ pub fn run(a: &BenchArgs) -> Result<(), ClientError> {
     }
     eprintln!();
     stop.store(true, Ordering::Relaxed);
-    let _ = sim.join();
+    let check = sim.join().map_err(|_| err("the simulated robot panicked"))??;
     let (base_h, base_fifo) = base.join().map_err(|_| err("the baseline thread panicked"))?;
     if let Some(l) = load {
         let _ = l.join();
@@ -452,7 +563,7 @@ pub fn run(a: &BenchArgs) -> Result<(), ClientError> {
         .map_err(|e| err(format!("{}: {e} (see hikd.log)", report.display())))?;
     let doc: serde_json::Value = serde_json::from_str(&text).map_err(|e| err(e.to_string()))?;
     let lat = lat.lock().unwrap().clone();
-    let out = summarize(a, &doc, &base_h, base_fifo, &lat)?;
+    let out = summarize(a, &doc, &base_h, base_fifo, &lat, &check)?;
     print!("{out}");
     println!("report: {}", a.out.display());
     Ok(())
@@ -469,6 +580,7 @@ fn summarize(
     base: &Histogram<u64>,
     base_fifo: bool,
     lat: &Histogram<u64>,
+    check: &CommandCheck,
 ) -> Result<String, ClientError> {
     let mut o = String::new();
     let us = |v: u64| format!("{:.1}", v as f64 * 1e-3);
@@ -542,6 +654,13 @@ fn summarize(
             100.0 * over(4)
         );
     }
+    let _ = writeln!(
+        o,
+        "simulated drive: {}; {} ({})",
+        a.drive.describe(),
+        check.line(),
+        if check.ok() { "within the drive limits" } else { "BEYOND THE DRIVE LIMITS" }
+    );
     std::fs::write(a.out.join("summary.txt"), &o).map_err(|e| err(e.to_string()))?;
     let hist_json = |h: &Histogram<u64>| -> Vec<[u64; 2]> {
         h.iter_recorded().map(|v| [v.value_iterated_to(), v.count_at_value()]).collect()
@@ -552,6 +671,8 @@ fn summarize(
         "baseline_wake": {"stats": bw, "buckets_ns_count": hist_json(base), "fifo": base_fifo},
         "state_to_command": {"stats": pct(lat), "buckets_ns_count": hist_json(lat)},
         "daemon": doc,
+        "drive": a.drive.describe(),
+        "commands": check.json(),
         "ratio_daemon_over_baseline_wake": {"p50": ratio(0), "p99": ratio(2), "p999": ratio(3), "max": ratio(4)},
     });
     std::fs::write(

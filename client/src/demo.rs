@@ -9,9 +9,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-use hik_client::shm::{
-    CMD_NOT_OK, JointState, ObstacleMsg, ObstacleSet, RT_COMMANDING, ShapeCode, Status,
-};
+use hik_client::shm::{JointState, ObstacleMsg, ObstacleSet, RT_COMMANDING, ShapeCode, Status};
 use hik_client::{ClientError, Connection, Task};
 
 /// Options of the demo.
@@ -22,6 +20,8 @@ pub struct DemoArgs {
     pub duration: f64,
     /// Redraw the live view (otherwise one line per second).
     pub live: bool,
+    /// How the simulated robot's joints follow the commands.
+    pub drive: hik_daemon::offline::drive::DriveModel,
 }
 
 fn err(msg: impl Into<String>) -> ClientError {
@@ -126,7 +126,8 @@ pub fn run(a: &DemoArgs) -> Result<(), ClientError> {
     let stop = Arc::new(AtomicBool::new(false));
     let sim = {
         let (stop, prefix) = (stop.clone(), prefix.clone());
-        std::thread::spawn(move || simulate(&prefix, robot, &stop))
+        let drive = a.drive;
+        std::thread::spawn(move || simulate(&prefix, robot, drive, &stop))
     };
     let t0 = Instant::now();
     while status.wait(Duration::from_secs(5))?.runtime & RT_COMMANDING == 0 {
@@ -207,36 +208,48 @@ pub fn run(a: &DemoArgs) -> Result<(), ClientError> {
         let _ = tasks.pop(id);
     }
     stop.store(true, Ordering::Relaxed);
-    let _ = sim.join();
+    let check = sim.join().map_err(|_| err("the simulated robot panicked"))??;
     let last = last.ok_or_else(|| err("no status received"))?;
-    let summary = report(&a.out, &samples, &last)?;
+    let summary = report(&a.out, &samples, &last, &check, a.drive)?;
     print!("{summary}");
     println!("report: {}", a.out.display());
     Ok(())
 }
 
-/// The kinematic robot of the demo (as `hikctl sim`, without latency or noise).
-fn simulate(prefix: &str, robot: &str, stop: &AtomicBool) -> Result<(), ClientError> {
+/// The simulated robot of the demo (as `hikctl sim`, without latency or noise): the embedded
+/// robot's joints on the simulated drive, every command checked against the drive limits. A
+/// hold's commands are followed too (they are its braking ramp).
+fn simulate(
+    prefix: &str,
+    robot: &str,
+    drive: hik_daemon::offline::drive::DriveModel,
+    stop: &AtomicBool,
+) -> Result<crate::bench::CommandCheck, ClientError> {
+    let model = hik_daemon::setup::load(&hik_config::ConfigSource::parse("builtin:reem-like"))
+        .map_err(|e| err(e.to_string()))?;
+    let limits: Vec<(f64, f64)> =
+        model.kinematics.limits().iter().map(|l| (l.velocity, l.acceleration)).collect();
+    let n = limits.len();
     let c = Connection::open(prefix, robot)?;
     let state = c.joint_state_publisher()?;
     let cmds = c.command_subscriber()?;
-    let n = 18;
     let mut q = vec![0.0; n];
     let mut v = vec![0.0; n];
     let dt = 1e-3;
+    let amax: Vec<f64> = limits.iter().map(|l| l.1).collect();
+    let mut joints =
+        hik_daemon::offline::drive::Drive::new(drive, dt, &amax).map_err(|e| err(e.to_string()))?;
+    let mut check = crate::bench::CommandCheck::new(&limits, dt);
     let mut seq = 0;
     let mut next = Instant::now();
     while !stop.load(Ordering::Relaxed) {
         while let Some(cmd) = cmds.try_next()? {
-            if cmd.dof as usize == n && cmd.flags & CMD_NOT_OK == 0 {
+            check.record(&cmd);
+            if cmd.dof as usize == n {
                 v.copy_from_slice(&cmd.velocity[..n]);
-            } else {
-                v.fill(0.0);
             }
         }
-        for (qi, vi) in q.iter_mut().zip(&v) {
-            *qi += vi * dt;
-        }
+        joints.step(&v, &mut q);
         seq += 1;
         let mut s = JointState::zeroed();
         s.sequence = seq;
@@ -251,10 +264,16 @@ fn simulate(prefix: &str, robot: &str, stop: &AtomicBool) -> Result<(), ClientEr
             next = now;
         }
     }
-    Ok(())
+    Ok(check)
 }
 
-fn report(dir: &Path, samples: &[Sample], last: &Status) -> Result<String, ClientError> {
+fn report(
+    dir: &Path,
+    samples: &[Sample],
+    last: &Status,
+    check: &crate::bench::CommandCheck,
+    drive: hik_daemon::offline::drive::DriveModel,
+) -> Result<String, ClientError> {
     let io = |e: std::io::Error| err(e.to_string());
     let mut csv = String::from(
         "t_s,min_self_distance_m,min_obstacle_distance_m,left_error_m,right_error_m,compute_p99_us,flags\n",
@@ -320,6 +339,13 @@ fn report(dir: &Path, samples: &[Sample], last: &Status) -> Result<String, Clien
         last.compute.p99_ns as f64 * 1e-3,
         last.compute.max_ns as f64 * 1e-3,
         last.cycle_allocations
+    );
+    let _ = writeln!(
+        o,
+        "  simulated drive: {}; {} ({})",
+        drive.describe(),
+        check.line(),
+        if check.ok() { "within the drive limits" } else { "BEYOND THE DRIVE LIMITS" }
     );
     let _ = writeln!(o, "  files: demo.csv, distances.svg, task-errors.svg, compute.svg, hikd.log");
     std::fs::write(dir.join("summary.txt"), &o).map_err(io)?;

@@ -12,6 +12,7 @@ use hik_client::shm::{
     RT_MEMORY_LOCKED, RT_PINNED, STAGES, ShapeCode, Status, TaskKindCode,
 };
 use hik_client::{ClientError, Connection, Task};
+use hik_daemon::offline::drive::{Drive, DriveModel};
 
 mod bench;
 mod demo;
@@ -98,6 +99,8 @@ enum Command {
         /// The shared data directory (for talos).
         #[arg(long, default_value = "../shared")]
         shared: PathBuf,
+        #[command(flatten)]
+        drive: DriveOpts,
     },
     /// A long run of hikd on the embedded default robot under churn (a simulated robot, moving
     /// obstacles, tasks pushed, updated and popped every --churn-ms, refused requests): checks
@@ -119,6 +122,8 @@ enum Command {
         /// Report directory.
         #[arg(long, default_value = "hik-soak-report")]
         out: PathBuf,
+        #[command(flatten)]
+        drive: DriveOpts,
     },
     /// Start hikd on the embedded default robot and the simulator, run a scripted scenario
     /// (both hands sweep around the torso and past each other while a sphere crosses the
@@ -133,7 +138,44 @@ enum Command {
         /// One line per second instead of the redrawn live view.
         #[arg(long)]
         no_live: bool,
+        #[command(flatten)]
+        drive: DriveOpts,
     },
+}
+
+/// How a simulated robot's joints follow the commands (`sim`, `demo`, `bench`, `soak`; see
+/// `hik_daemon::offline::drive`).
+#[derive(Debug, Clone, Copy, clap::Args)]
+struct DriveOpts {
+    /// The simulated drive: `lag` (a transport delay, then a first-order velocity lag,
+    /// saturating at each joint's acceleration limit) or `ideal` (perfect tracking).
+    #[arg(long, value_enum, default_value_t = DriveKind::Lag)]
+    drive: DriveKind,
+    /// The lag's velocity-loop time constant τ (s).
+    #[arg(long, default_value_t = DriveModel::DEFAULT_TAU_S)]
+    drive_tau: f64,
+    /// The lag's transport delay (control periods).
+    #[arg(long, default_value_t = DriveModel::DEFAULT_DELAY_PERIODS)]
+    drive_delay: u32,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum DriveKind {
+    Lag,
+    Ideal,
+}
+
+impl DriveOpts {
+    fn model(&self) -> Result<DriveModel, ClientError> {
+        let m = match self.drive {
+            DriveKind::Ideal => DriveModel::Ideal,
+            DriveKind::Lag => {
+                DriveModel::Lag { tau_s: self.drive_tau, delay_periods: self.drive_delay }
+            }
+        };
+        m.validate().map_err(|e| refused_local(&e.to_string()))?;
+        Ok(m)
+    }
 }
 
 #[derive(Debug, Subcommand)]
@@ -305,6 +347,8 @@ struct SimArgs {
     /// Stop after this many seconds.
     #[arg(long)]
     duration: Option<f64>,
+    #[command(flatten)]
+    drive: DriveOpts,
 }
 
 fn list(s: &str) -> Result<Vec<f64>, String> {
@@ -379,24 +423,31 @@ fn main() -> ExitCode {
             .and_then(|c| tasks(&c, owner, Duration::from_secs_f64(cli.timeout), cmd)),
         Command::Obstacle(o) => connect(&cli.prefix, &cli.robot).and_then(|c| obstacle(&c, o)),
         Command::Sim(a) => sim(&cli.prefix, &cli.robot, &a),
-        Command::Bench { rate, duration, load, priority, out, robot_model, shared } => {
-            bench::run(&bench::BenchArgs {
-                rate,
-                duration,
-                load,
-                out,
-                priority,
-                robot: robot_model,
-                shared,
+        Command::Bench { rate, duration, load, priority, out, robot_model, shared, drive } => {
+            drive.model().and_then(|drive| {
+                bench::run(&bench::BenchArgs {
+                    rate,
+                    duration,
+                    load,
+                    out,
+                    priority,
+                    robot: robot_model,
+                    shared,
+                    drive,
+                })
             })
         }
-        Command::Soak { rate, duration, churn_ms, priority, out } => {
-            soak::run(&soak::SoakArgs { rate, duration, churn_ms, priority, out })
+        Command::Soak { rate, duration, churn_ms, priority, out, drive } => {
+            drive.model().and_then(|drive| {
+                soak::run(&soak::SoakArgs { rate, duration, churn_ms, priority, out, drive })
+            })
         }
-        Command::Demo { out, duration, no_live } => {
+        Command::Demo { out, duration, no_live, drive } => {
             use std::io::IsTerminal as _;
             let live = !no_live && std::io::stdout().is_terminal();
-            demo::run(&demo::DemoArgs { out, duration, live })
+            drive
+                .model()
+                .and_then(|drive| demo::run(&demo::DemoArgs { out, duration, live, drive }))
         }
     };
     match result {
@@ -693,6 +744,9 @@ fn sim(prefix: &str, robot: &str, a: &SimArgs) -> Result<(), ClientError> {
         return Err(refused_local("--rate: a rate in (0, 10000] Hz"));
     }
     let dt = 1.0 / a.rate;
+    let drive = a.drive.model()?;
+    let amax: Vec<f64> = model.kinematics.limits().iter().map(|l| l.acceleration).collect();
+    let mut joints = Drive::new(drive, dt, &amax).map_err(|e| refused_local(&e.to_string()))?;
     let mut q = model.config.control.posture_reference.clone();
     let mut v = vec![0.0; n];
     let mut pending: std::collections::VecDeque<(Instant, Vec<f64>)> = Default::default();
@@ -702,8 +756,11 @@ fn sim(prefix: &str, robot: &str, a: &SimArgs) -> Result<(), ClientError> {
     let mut seq = 0u64;
     let mut rng = 0x9e37_79b9_7f4a_7c15u64;
     eprintln!(
-        "hikctl sim: {n} joints at {} Hz, latency {} ms, noise {} rad",
-        a.rate, a.latency_ms, a.noise
+        "hikctl sim: {n} joints at {} Hz, latency {} ms, noise {} rad, drive {}",
+        a.rate,
+        a.latency_ms,
+        a.noise,
+        drive.describe()
     );
     while a.duration.is_none_or(|d| start.elapsed().as_secs_f64() < d) {
         while let Some(cmd) = cmds.try_next()? {
@@ -716,8 +773,10 @@ fn sim(prefix: &str, robot: &str, a: &SimArgs) -> Result<(), ClientError> {
         while pending.front().is_some_and(|(t, _)| *t <= Instant::now()) {
             v = pending.pop_front().map(|(_, v)| v).unwrap_or_default();
         }
-        for ((qi, vi), l) in q.iter_mut().zip(&v).zip(&limits) {
-            *qi = (*qi + vi * dt).clamp(l.0, l.1);
+        // The drives move the joints; the mechanical stops hold them inside the limits.
+        joints.step(&v, &mut q);
+        for (qi, l) in q.iter_mut().zip(&limits) {
+            *qi = qi.clamp(l.0, l.1);
         }
         seq += 1;
         let mut s = JointState::zeroed();

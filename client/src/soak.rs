@@ -29,6 +29,8 @@ pub struct SoakArgs {
     pub priority: u8,
     /// Report directory.
     pub out: PathBuf,
+    /// How the simulated robot's joints follow the commands.
+    pub drive: hik_daemon::offline::drive::DriveModel,
 }
 
 /// Warm-up: connection allocations and the resident set are taken as the reference after this.
@@ -66,6 +68,8 @@ pub fn run(a: &SoakArgs) -> Result<(), ClientError> {
     let model = hik_daemon::setup::load(&hik_config::ConfigSource::File(config.clone()))
         .map_err(|e| err(e.to_string()))?;
     let initial = model.config.control.posture_reference.clone();
+    let limits: Vec<(f64, f64)> =
+        model.kinematics.limits().iter().map(|l| (l.velocity, l.acceleration)).collect();
     let name = "reem-like".to_owned();
     let prefix = format!("hik-soak-{}", std::process::id());
     let report = a.out.join("hikd-report.json");
@@ -81,9 +85,19 @@ pub fn run(a: &SoakArgs) -> Result<(), ClientError> {
     let bad = Arc::new(AtomicU64::new(0));
     let lat = Arc::new(std::sync::Mutex::new(hist()));
     let sim = {
-        let (stop, lat, prefix, rate, name, q0, bad) =
-            (stop.clone(), lat.clone(), prefix.clone(), a.rate, name.clone(), initial, bad.clone());
-        std::thread::spawn(move || robot(&prefix, &name, q0, rate, &stop, &lat, &bad))
+        let (stop, lat, prefix, rate, name, q0, bad, drive) = (
+            stop.clone(),
+            lat.clone(),
+            prefix.clone(),
+            a.rate,
+            name.clone(),
+            initial,
+            bad.clone(),
+            a.drive,
+        );
+        std::thread::spawn(move || {
+            robot(&prefix, &name, q0, rate, drive, &limits, &stop, &lat, &bad)
+        })
     };
 
     let hand = |link: &str, p: [f64; 3], level: u32| {
@@ -203,9 +217,13 @@ pub fn run(a: &SoakArgs) -> Result<(), ClientError> {
     drop(obstacles);
     let _ = Process::new("kill").args(["-TERM", &pid.to_string()]).status();
     let exit = daemon.0.wait().map_err(io)?;
-    if let Err(e) = sim_result {
-        unexpected.push(format!("simulated robot: {e}"));
-    }
+    let check = match sim_result {
+        Ok(c) => Some(c),
+        Err(e) => {
+            unexpected.push(format!("simulated robot: {e}"));
+            None
+        }
+    };
     let text = std::fs::read_to_string(&report)
         .map_err(|e| err(format!("{}: {e} (see hikd.log)", report.display())))?;
     let doc: serde_json::Value = serde_json::from_str(&text).map_err(|e| err(e.to_string()))?;
@@ -236,6 +254,14 @@ pub fn run(a: &SoakArgs) -> Result<(), ClientError> {
             rss0 > 0 && rss_max <= rss0 + RSS_SLACK,
         ),
         (format!("non-finite commands: {nonfinite}"), nonfinite == 0),
+        (
+            format!(
+                "{} on a simulated drive, {}",
+                check.as_ref().map_or("no commands recorded".into(), |c| c.line()),
+                a.drive.describe()
+            ),
+            check.as_ref().is_some_and(|c| c.ok()),
+        ),
         (format!("unexpected request results: {}", unexpected.len()), unexpected.is_empty()),
     ];
     if a.duration < SETTLE.as_secs_f64() + 1.0 {
@@ -269,6 +295,8 @@ pub fn run(a: &SoakArgs) -> Result<(), ClientError> {
         "task_requests": ops, "expected_refusals": refused_ok, "obstacle_sets": sets,
         "rss_bytes": {"after_warm_up": rss0, "max": rss_max, "last": rss_last},
         "nonfinite_commands": nonfinite,
+        "drive": a.drive.describe(),
+        "commands": check.as_ref().map(|c| c.json()),
         "daemon": doc,
     });
     std::fs::write(

@@ -235,6 +235,8 @@ pub const DEFAULT_TASK_DAMPING: f64 = 0.3;
 /// max-tasks = 32            # task slots (32 to 64; configured tasks take the first ones)
 /// posture-gain = 1.0        # [1/s]: the lowest level, q̇ = gain (q_ref − q)
 /// task-damping = 0.3        # η of unmet client levels of equality tasks (0: exact least squares)
+/// drive-delay-periods = 1   # periods from a state to the drives acting on its command
+/// drive-time-constant-s = 0.005  # the drives' velocity-loop time constant τ [s]
 ///
 /// [control.posture]         # reference joint positions [rad | m]; default 0 clamped into
 /// arm_left_4_joint = -0.5   # the limits
@@ -256,7 +258,24 @@ pub struct ControlSection {
     pub reserved_levels: Vec<u32>,
     /// Tasks defined here (`[[control.task]]`, see [`crate::tasks`]).
     pub task: Vec<crate::tasks::TaskEntry>,
+    /// Control periods from a joint state to the drives acting on the command answering it
+    /// (bus and driver latency). Default [`DEFAULT_DRIVE_DELAY_PERIODS`].
+    pub drive_delay_periods: u32,
+    /// The drives' velocity-loop time constant τ \[s\]. Default
+    /// [`DEFAULT_DRIVE_TIME_CONSTANT_S`].
+    pub drive_time_constant_s: f64,
 }
+
+/// What the collision dampers assume of the drives unless told (`control.drive-delay-periods`):
+/// a command acts one period after the state it answers (the command of the hik cycle reaches
+/// the drive in the next bus cycle). With `drive-time-constant-s` it sets how far ahead the
+/// dampers predict each approaching pair's distance: delay × period + τ.
+pub const DEFAULT_DRIVE_DELAY_PERIODS: u32 = 1;
+
+/// The drives' velocity-loop time constant assumed unless told
+/// (`control.drive-time-constant-s`) \[s\]: a stiff industrial velocity loop (the simulators'
+/// default drive).
+pub const DEFAULT_DRIVE_TIME_CONSTANT_S: f64 = 0.005;
 
 impl Default for ControlSection {
     fn default() -> Self {
@@ -267,6 +286,8 @@ impl Default for ControlSection {
             task_damping: DEFAULT_TASK_DAMPING,
             reserved_levels: Vec::new(),
             task: Vec::new(),
+            drive_delay_periods: DEFAULT_DRIVE_DELAY_PERIODS,
+            drive_time_constant_s: DEFAULT_DRIVE_TIME_CONSTANT_S,
         }
     }
 }
@@ -287,4 +308,16 @@ pub struct ResolvedControl {
     pub reserved_levels: Vec<u32>,
     /// Configured tasks as wire specs (names resolved; numbers checked when the model is built).
     pub tasks: Vec<hik_shm_types::TaskSpec>,
+    /// Periods from a state to the drives acting on its command.
+    pub drive_delay_periods: u32,
+    /// The drives' velocity-loop time constant \[s\] (0 ≤ τ ≤ 1).
+    pub drive_time_constant_s: f64,
+}
+
+impl ResolvedControl {
+    /// How long after a joint state the drives act on the command answering it, at control
+    /// period `period` \[s\]: delay × period + τ \[s\].
+    pub fn drive_latency(&self, period: f64) -> f64 {
+        f64::from(self.drive_delay_periods) * period + self.drive_time_constant_s
+    }
 }

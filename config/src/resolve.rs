@@ -742,6 +742,24 @@ fn resolve_control(
             K::OutOfRange { value: c.task_damping, expected: "a damping factor in [0, 1]".into() },
         );
     }
+    if c.drive_delay_periods > 100 {
+        s.push(
+            "control.drive-delay-periods",
+            K::OutOfRange {
+                value: f64::from(c.drive_delay_periods),
+                expected: "0 to 100 control periods".into(),
+            },
+        );
+    }
+    if !(c.drive_time_constant_s.is_finite() && (0.0..=1.0).contains(&c.drive_time_constant_s)) {
+        s.push(
+            "control.drive-time-constant-s",
+            K::OutOfRange {
+                value: c.drive_time_constant_s,
+                expected: "a time constant in [0, 1] s".into(),
+            },
+        );
+    }
     let mut reserved = Vec::new();
     for (i, &l) in c.reserved_levels.iter().enumerate() {
         if l as usize >= hik_shm_types::MAX_CLIENT_LEVELS {
@@ -789,6 +807,8 @@ fn resolve_control(
         task_damping: c.task_damping,
         reserved_levels: reserved,
         tasks,
+        drive_delay_periods: c.drive_delay_periods,
+        drive_time_constant_s: c.drive_time_constant_s,
     }
 }
 

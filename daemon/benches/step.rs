@@ -1,7 +1,9 @@
 //! The full default stack of `builtin:reem-like` (18 DoF), one `Cycle::step` per period as the
 //! daemon runs it: joint limits > collision avoidance > a client pose task > posture, warm
 //! solves, while the left hand tracks a circle through the obstacles. Percentiles of the
-//! compute time per step over 20 000 steps, and of each stage.
+//! compute time per step over 20 000 steps, and of each stage. The robot follows the commands
+//! through the simulators' default drive (`offline::drive`: one period of delay, a 5 ms lag,
+//! saturation at the acceleration limits), the drive the default configuration expects.
 //!
 //! Scenarios:
 //! * `configured` — the configured distances (d_i = 0.10 m): rows only for close pairs;
@@ -27,6 +29,7 @@ use std::time::Instant;
 use hik_config::ConfigSource;
 use hik_daemon::collision::{DamperParams, setup};
 use hik_daemon::control::{ClientTask, Controller, Cycle, Replaced};
+use hik_daemon::offline::drive::{Drive, DriveModel};
 use hik_daemon::setup::LoadedRobot;
 use hik_daemon::tasks::{Bounds, Target, Task, TaskKind};
 use hik_shm_types::{
@@ -148,6 +151,9 @@ fn run(name: &str, wide: bool, rate: f64, extra: bool, damping: f64) {
     let (mut total, mut stages) =
         (Vec::with_capacity(STEPS), [(); 4].map(|_| Vec::with_capacity(STEPS)));
     let (mut rows, mut iters, mut fallbacks) = (0u64, 0u64, 0u64);
+    let amax: Vec<f64> = robot.kinematics.limits().iter().map(|l| l.acceleration).collect();
+    let mut drive = Drive::new(DriveModel::default(), dt, &amax).expect("the default drive");
+    let mut q_true = state.position[..nq].to_vec();
     let mut old = Vec::new();
     // Per step: solve time (µs), iterations, decompositions, active-set changes.
     let mut solves: Vec<(f64, usize, usize, usize)> = Vec::with_capacity(STEPS);
@@ -178,9 +184,10 @@ fn run(name: &str, wide: bool, rate: f64, extra: bool, damping: f64) {
             }
         }
         let us = t0.elapsed().as_secs_f64() * 1e6;
-        for (p, v) in state.position[..nq].iter_mut().zip(&cmd.velocity) {
-            *p += v * dt;
-        }
+        // The robot follows through the simulators' default drive (one period of delay, a
+        // 5 ms lag), the drive the default configuration expects.
+        drive.step(&cmd.velocity[..nq], &mut q_true);
+        state.position[..nq].copy_from_slice(&q_true);
         if k >= 500 {
             total.push(us);
             let st = cycle.controller().times();

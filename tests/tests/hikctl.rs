@@ -162,6 +162,9 @@ fn the_demo_runs_the_daemon_and_the_simulator_and_writes_its_report() {
     let t = text(&o);
     assert!(o.status.success(), "{t}");
     assert!(t.contains("demo finished") && t.contains("cycle allocations 0"), "{t}");
+    // Every command it recorded, on the simulated drive, within the velocity and acceleration
+    // limits (1e-9 relative).
+    assert!(t.contains("simulated drive: lag") && t.contains("(within the drive limits)"), "{t}");
     for f in
         ["demo.csv", "distances.svg", "task-errors.svg", "compute.svg", "summary.txt", "hikd.log"]
     {
@@ -202,6 +205,12 @@ fn bench_records_the_daemon_beside_a_baseline_and_writes_its_report() {
         serde_json::from_str(&std::fs::read_to_string(out.join("bench.json")).unwrap()).unwrap();
     assert_eq!(json["schema"], "hik.bench.v1");
     assert!(json["daemon"]["cycles"].as_u64().unwrap() > 1000, "{}", json["daemon"]["cycles"]);
+    // Every consecutive pair of commands within the drive limits (1e-9 relative).
+    let c = &json["commands"];
+    assert!(c["pairs"].as_u64().unwrap() > 1000, "{c}");
+    assert!(c["max_velocity_ratio"].as_f64().unwrap() <= 1.0 + 1e-9, "{c}");
+    assert!(c["max_acceleration_ratio"].as_f64().unwrap() <= 1.0 + 1e-9, "{c}");
+    assert_eq!(c["within_limits"], true);
     for k in ["baseline_wake", "state_to_command"] {
         assert!(!json[k]["buckets_ns_count"].as_array().unwrap().is_empty(), "{k}");
     }
@@ -235,4 +244,7 @@ fn a_30_s_soak_passes_its_checks() {
     assert!(json["expected_refusals"].as_u64().unwrap() >= 30, "{t}");
     assert!(json["daemon"]["cycles"].as_u64().unwrap() > 20_000, "{t}");
     assert_eq!(json["nonfinite_commands"], 0);
+    let c = &json["commands"];
+    assert!(c["pairs"].as_u64().unwrap() > 20_000, "{c}");
+    assert!(c["max_acceleration_ratio"].as_f64().unwrap() <= 1.0 + 1e-9, "{c}");
 }

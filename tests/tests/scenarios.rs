@@ -11,11 +11,20 @@
 
 use std::path::PathBuf;
 
+use hik_daemon::offline::drive::DriveModel;
 use hik_daemon::offline::simulate::{self, CROSSING_BAND, Outcome, Trace, gain_point};
 
 fn scenario(name: &str) -> Outcome {
+    scenario_on(name, None)
+}
+
+/// A shipped scenario, on its own drive model or on `drive`.
+fn scenario_on(name: &str, drive: Option<DriveModel>) -> Outcome {
     let path = hik_tests::repo_root().join("config/scenarios").join(name);
-    let (sc, robot) = simulate::load(&path).expect("scenario loads");
+    let (mut sc, robot) = simulate::load(&path).expect("scenario loads");
+    if let Some(d) = drive {
+        sc.drive = d;
+    }
     let o = simulate::run(&sc, &robot, &path.display().to_string()).expect("scenario runs");
     eprint!("{}", simulate::summary(&o));
     o
@@ -56,14 +65,17 @@ fn assert_safe(r: &Trace, what: &str) {
 #[test]
 fn moving_arm_static_obstacle() {
     let o = scenario("1-moving-arm-static-obstacle.toml");
-    let r = &o.runs[0];
-    assert_safe(r, "scenario 1");
-    // The hand did meet the sphere (the test is not vacuous) and went on behind it.
-    let near = r.items.iter().position(|it| it.name == "arm_left_7_link / obstacle 1").unwrap();
-    let dmin = r.distance[near].iter().copied().fold(f64::INFINITY, f64::min);
-    assert!(dmin < r.items[near].safety + 2e-3, "the hand never reached the sphere: {dmin}");
-    let last = *r.error[0].last().unwrap();
-    assert!(last < 0.01, "the task resumed behind the sphere: final error {last}");
+    assert_eq!(o.runs.len(), 2, "100 Hz and 1 kHz");
+    for r in &o.runs {
+        let what = format!("scenario 1 at {}", r.label);
+        assert_safe(r, &what);
+        // The hand did meet the sphere (the test is not vacuous) and went on behind it.
+        let near = r.items.iter().position(|it| it.name == "arm_left_7_link / obstacle 1").unwrap();
+        let dmin = r.distance[near].iter().copied().fold(f64::INFINITY, f64::min);
+        assert!(dmin < r.items[near].safety + 2e-3, "{what}: the hand never reached the sphere");
+        let last = *r.error[0].last().unwrap();
+        assert!(last < 0.01, "{what}: the task resumed behind the sphere: final error {last}");
+    }
 }
 
 #[test]
@@ -102,9 +114,10 @@ fn static_arm_moving_obstacle_at_every_escapable_speed() {
     }
     // The 2014 speeds (0.1, 0.3, 0.5 m/s) are below the forearm's escape speed (with the
     // acceleration limits about 0.8–0.9 m/s: the speed it can match from rest within d_i − d_s).
-    assert!(escaped >= 3, "{escaped} escapable runs");
-    // The 2014 speeds came into contact range (the obstacle did reach the arm).
-    for r in &o.runs[..3] {
+    assert!(escaped >= 6, "{escaped} escapable runs");
+    // The 2014 speeds came into contact range (the obstacle did reach the arm), at each rate.
+    assert_eq!(o.runs.len(), 12, "6 speeds at 100 Hz and 1 kHz");
+    for r in o.runs.iter().filter(|r| r.obstacle_speed.is_some_and(|v| v <= 0.5)) {
         assert!(r.min_margin().0 < 1e-3, "{}: the obstacle never reached the arm", r.label);
     }
 }
@@ -112,18 +125,23 @@ fn static_arm_moving_obstacle_at_every_escapable_speed() {
 #[test]
 fn full_self_collision_matrix() {
     let o = scenario("3-self-collision.toml");
-    let r = &o.runs[0];
-    assert_safe(r, "scenario 3");
-    // Each commanded contact happened: the left hand or forearm at the torso and the head, the
-    // hands at each other.
-    let reached = |a: &str, b: &str| {
-        r.items.iter().zip(&r.distance).any(|(it, d)| {
-            it.name.contains(a) && it.name.contains(b) && d.iter().any(|&v| v < it.safety + 5e-3)
-        })
-    };
-    assert!(reached("torso_2_link", "arm_left"), "the left arm at the torso");
-    assert!(reached("head_2_link", "arm_left_7_link"), "the left hand at the head");
-    assert!(reached("arm_left_7_link", "arm_right"), "the hands at each other");
+    assert_eq!(o.runs.len(), 2, "100 Hz and 1 kHz");
+    for r in &o.runs {
+        let what = format!("scenario 3 at {}", r.label);
+        assert_safe(r, &what);
+        // Each commanded contact happened: the left hand or forearm at the torso and the head,
+        // the hands at each other.
+        let reached = |a: &str, b: &str| {
+            r.items.iter().zip(&r.distance).any(|(it, d)| {
+                it.name.contains(a)
+                    && it.name.contains(b)
+                    && d.iter().any(|&v| v < it.safety + 5e-3)
+            })
+        };
+        assert!(reached("torso_2_link", "arm_left"), "{what}: the left arm at the torso");
+        assert!(reached("head_2_link", "arm_left_7_link"), "{what}: the left hand at the head");
+        assert!(reached("arm_left_7_link", "arm_right"), "{what}: the hands at each other");
+    }
 }
 
 #[test]
@@ -134,11 +152,26 @@ fn no_inversion_of_hierarchy() {
     }
     let at_state = o.runs[0].hierarchy_velocity_deviation.expect("compared at every state");
     assert!(at_state <= 1e-9, "the lower task changed the higher one's velocity by {at_state} m/s");
+    // Along the two runs the higher task's error differs only by what the drive's lag makes of
+    // the lower task's null-space motion (the joints move a little later than commanded, at
+    // a configuration where that motion is not quite in the null space): under 0.1 % of the
+    // task's error. On the ideal drive, not at all.
+    let moved = |o: &Outcome, j: usize| o.runs[0].error[j].iter().copied().fold(0.0, f64::max);
     let along = o.hierarchy_deviation.expect("compared along the runs");
-    assert!(along <= 1e-6, "the higher task's error differs by {along} along the runs");
+    assert!(
+        along <= 1e-3 * moved(&o, 0),
+        "the higher task's error differs by {along} along the runs"
+    );
+    let ideal = scenario_on("4-inversion-of-hierarchy.toml", Some(DriveModel::Ideal));
+    let at_state = ideal.runs[0].hierarchy_velocity_deviation.expect("compared at every state");
+    assert!(at_state <= 1e-9, "ideal drive: the higher task's velocity changed by {at_state} m/s");
+    let along = ideal.hierarchy_deviation.expect("compared along the runs");
+    assert!(
+        along <= 1e-6,
+        "ideal drive: the higher task's error differs by {along} along the runs"
+    );
     // Both tasks moved (the comparison is not between two idle robots).
-    let moved = |j: usize| o.runs[0].error[j].iter().copied().fold(0.0, f64::max);
-    assert!(moved(0) > 0.01 && moved(1) > 0.01);
+    assert!(moved(&o, 0) > 0.01 && moved(&o, 1) > 0.01);
 }
 
 #[test]
@@ -146,17 +179,21 @@ fn gain_study_has_no_overshoot_and_faster_approach_with_larger_xi() {
     let o = scenario("gain-study.toml");
     let points: Vec<_> = o.runs.iter().map(|r| gain_point(r).expect("an approach")).collect();
     for (r, &(xi, _, overshoot)) in o.runs.iter().zip(&points) {
-        assert_safe(r, &format!("ξ = {xi}"));
-        assert!(overshoot <= 1e-3, "ξ = {xi}: overshoot {overshoot}");
+        assert_safe(r, &r.label);
+        assert!(overshoot <= 1e-3, "{} (ξ = {xi}): overshoot {overshoot}", r.label);
     }
-    // The approach time falls with ξ until the drives' braking bound, not ξ, sets the
-    // approach speed near d_s (acceleration limits); from there on it stays flat, up to the
-    // period-by-period pattern of the discrete braking (a few periods in 0.4 s: 2 %).
-    assert!(
-        points.windows(2).all(|w| w[1].1 <= w[0].1 * 1.02),
-        "approach time falls with ξ, then stays: {points:?}"
-    );
-    assert!(points[0].1 > 2.0 * points[points.len() - 1].1, "{points:?}");
+    // At each rate (100 Hz, then 1 kHz): the approach time falls with ξ until the drives'
+    // braking bound, not ξ, sets the approach speed near d_s (acceleration limits); from there
+    // on it stays flat, up to the period-by-period pattern of the discrete braking (2 %, and
+    // the time is measured in whole periods: one period more).
+    assert_eq!(o.runs.len(), 12, "6 ξ at 100 Hz and 1 kHz");
+    for (points, period) in [(&points[..6], 0.01), (&points[6..], 0.001)] {
+        assert!(
+            points.windows(2).all(|w| w[1].1 <= w[0].1 * 1.02 + period),
+            "approach time falls with ξ, then stays: {points:?}"
+        );
+        assert!(points[0].1 > 2.0 * points[points.len() - 1].1, "{points:?}");
+    }
     // The report: CSV per run, SVG plots, the study plot.
     let dir = hik_tests::TempDir::new("gain-study");
     let files = simulate::write_report(&o, dir.path()).expect("report");

@@ -175,6 +175,12 @@ pub struct CollisionModel {
     counts: CollisionCounts,
     /// Control period of the braking bound \[s\] (0: no braking bound).
     braking_period: f64,
+    /// How far ahead the rows predict the distance \[s\] ([`Self::set_drive_latency`]):
+    /// the drives' lag for the robot's own motion, delay + lag for an obstacle's.
+    latency: f64,
+    obstacle_latency: f64,
+    /// The command still acting during `latency` (velocity columns).
+    in_flight: Vec<f64>,
 }
 
 impl CollisionModel {
@@ -207,6 +213,9 @@ impl CollisionModel {
             candidates: Vec::with_capacity(items * CONTACTS),
             counts: CollisionCounts::default(),
             braking_period: 0.0,
+            latency: 0.0,
+            obstacle_latency: 0.0,
+            in_flight: Vec::new(),
         }
     }
 
@@ -218,6 +227,32 @@ impl CollisionModel {
     /// speed is not counted on: it may stop at once).
     pub fn set_braking_period(&mut self, period: f64) {
         self.braking_period = if period.is_finite() && period > 0.0 { period } else { 0.0 };
+    }
+
+    /// Predict each row's distance to when its command acts before its damper and braking
+    /// bound are applied. The drives act on a command `delay` \[s\] after the state it answers
+    /// was measured (their transport delay, `control.drive-delay-periods`) and reach it with a
+    /// lag `tau` \[s\] (`control.drive-time-constant-s`); until then they still move with the
+    /// previous command ([`Self::set_in_flight`]). The controller already solves at the state
+    /// moved on by `delay` (the robot's part); here a pair's distance is moved on by the robot's
+    /// approach over the lag and the obstacle's over delay and lag:
+    /// `ΔD = tau · (row · q̇_prev) + (delay + tau) · feed`. A pair that this brings nearer
+    /// (ΔD < 0) has its rows built at `D + ΔD`; one that it moves apart keeps its measured
+    /// distance (no credit is taken for the future). `nv`: the velocity columns. Zeros: no
+    /// prediction (drives that act on each command within the period). Allocates; call at
+    /// set-up.
+    pub fn set_drive_latency(&mut self, delay: f64, tau: f64, nv: usize) {
+        let ok = |v: f64| if v.is_finite() && v > 0.0 { v } else { 0.0 };
+        self.latency = ok(tau);
+        self.obstacle_latency = ok(delay) + ok(tau);
+        self.in_flight = vec![0.0; nv];
+    }
+
+    /// The command the drives still follow during the latency (the previous command; velocity
+    /// columns, as many as given to [`Self::set_drive_latency`]). Allocates nothing.
+    pub fn set_in_flight(&mut self, command: &[f64]) {
+        let n = self.in_flight.len().min(command.len());
+        self.in_flight[..n].copy_from_slice(&command[..n]);
     }
 
     /// The braking bound of a row `row` (Ḋ = row · q̇ + feed) at a margin `margin` = D − d_s
@@ -513,19 +548,26 @@ impl CollisionModel {
             let b = (item - np) / self.max_obstacles;
             kin.add_directional_row(self.bodies[b].link, &p1, &n, -1.0, row);
         }
-        let safety = if item < np {
-            self.pairs[item].params.safety_distance
-        } else {
-            self.obstacle_params.safety_distance
-        };
+        let params = if item < np { &self.pairs[item].params } else { &self.obstacle_params };
+        let safety = params.safety_distance;
+        // The distance when this command takes effect (see `set_drive_latency`).
+        let (mut seen, mut lower) = (st.seen_distance, st.lower);
+        if self.obstacle_latency > 0.0 && lower.is_finite() && self.in_flight.len() == row.len() {
+            let own = row.iter().zip(&self.in_flight).map(|(r, v)| r * v).sum::<f64>();
+            let change = self.latency * own + self.obstacle_latency * st.feed;
+            if change < 0.0 {
+                seen += change;
+                lower = params.lower_bound(seen) - st.feed;
+            }
+        }
         // The damper: Ḋ = row · q̇ + feed ≥ its bound (st.lower = bound − feed). The braking
         // bound: the body's own approach (row · q̇), plus the speed of an obstacle that comes
         // nearer (feed < 0), within what the body can still brake before d_s. A receding
         // obstacle (feed > 0) does not count: it may stop at once, and a body that followed it
         // faster than it can brake would go through d_s.
-        match self.braking_bound(kin, row, st.seen_distance - safety) {
-            Some(b) => st.lower.max(b - st.feed.min(0.0)),
-            None => st.lower,
+        match self.braking_bound(kin, row, seen - safety) {
+            Some(b) => lower.max(b - st.feed.min(0.0)),
+            None => lower,
         }
     }
 }

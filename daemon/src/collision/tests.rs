@@ -242,6 +242,36 @@ mod rows {
             "{} vs {rest}",
             moving.lower
         );
+        // With the drives' latency: the row of the approaching obstacle is built at the
+        // distance it will have after delay + τ (the robot at rest adds nothing); a receding
+        // one keeps its measured distance. (No braking period here: the rows are the dampers.)
+        let nv = kin.nv();
+        let mut rows = vec![0.0; m.slots() * nv];
+        let (mut lo, mut hi) = (vec![0.0; m.slots()], vec![0.0; m.slots()]);
+        let lower_of_head = |m: &CollisionModel, lo: &[f64]| {
+            let st = m.obstacle_status(head, 0);
+            lo[usize::from(st.slot.expect("a row"))]
+        };
+        m.write_rows(&kin, &mut rows, &mut lo, &mut hi);
+        let now = lower_of_head(&m, &lo);
+        let (delay, tau) = (0.01, 0.005);
+        m.set_drive_latency(delay, tau, nv);
+        m.set_in_flight(&vec![0.0; nv]);
+        m.write_rows(&kin, &mut rows, &mut lo, &mut hi);
+        let st = *m.obstacle_status(head, 0);
+        let ahead = st.seen_distance + (delay + tau) * st.feed;
+        assert!(st.feed < 0.0 && ahead < st.seen_distance);
+        let want = p.lower_bound(ahead) - st.feed;
+        let got = lower_of_head(&m, &lo);
+        assert!(got > now, "the predicted row is stricter: {got} vs {now}");
+        assert!((got - want).abs() < 1e-12, "{got} vs {want}");
+        o.linear_velocity = nalgebra::Vector3::new(0.0, 0.0, 0.3); // receding
+        m.set_obstacles(&[o]).expect("obstacle");
+        m.update(&kin);
+        m.write_rows(&kin, &mut rows, &mut lo, &mut hi);
+        let st = *m.obstacle_status(head, 0);
+        assert!(st.feed > 0.0);
+        assert!((lower_of_head(&m, &lo) - st.lower).abs() < 1e-15, "receding: measured distance");
         // Bad obstacles are refused without touching the model.
         o.linear_velocity.x = f64::NAN;
         assert_eq!(m.set_obstacles(&[o]), Err(ObstacleError::Invalid));

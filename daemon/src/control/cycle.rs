@@ -128,6 +128,11 @@ impl Cycle {
         self.ctl.set_previous_command(v);
     }
 
+    /// Set the memory of the levels' damping (see [`Controller::set_damping_state`]).
+    pub fn set_damping_state(&mut self, s: &super::DampingState) {
+        self.ctl.set_damping_state(s);
+    }
+
     /// Stop controlling: every later command brakes to zero within the acceleration limits
     /// and then holds (`CMD_HOLD | CMD_STOPPING`, `CMD_BRAKING` while not yet zero), as for a
     /// shutdown. [`Self::stopped`] says when zero is reached.

@@ -103,6 +103,20 @@ pub struct StepFlags {
     pub collision_unmet: bool,
 }
 
+/// The controller's memory of the client levels' damping: each level's damping factor (0 to
+/// 1 of `control.task-damping`), which follows the level's unmet ratio at a bounded rate, and
+/// how long it has moved freely under its own damping \[s\]. Each level's entry is a function
+/// of that level's and the higher levels' past only. With the previous command, it is the
+/// state a step starts from besides the robot's: two controllers at the same robot state and
+/// memory command the same velocities of every level, whatever lies below it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DampingState {
+    /// Per client level: the damping factor now (1 at start).
+    pub damped: [f64; MAX_CLIENT_LEVELS],
+    /// Per client level: how long it has moved freely \[s\].
+    pub free_for: [f64; MAX_CLIENT_LEVELS],
+}
+
 /// Why [`Controller::from_robot`] failed.
 #[derive(Debug, thiserror::Error)]
 pub enum ControllerSetupError {
@@ -184,6 +198,11 @@ pub struct Controller {
     /// How much each client level is damped, 0 to 1 (of the task damping), from how far it
     /// was from being met in the last step (see `mark_levels`).
     level_damped: [f64; MAX_CLIENT_LEVELS],
+    /// The drives' transport delay \[s\]: each step acts on the measured state moved on by
+    /// this long at the previous command.
+    delay: f64,
+    /// The predicted state of the last step (capacity nq).
+    q_pred: Vec<f64>,
     /// How long each client level has moved freely (see `mark_levels`) \[s\].
     level_free: [f64; MAX_CLIENT_LEVELS],
     times: StepTimes,
@@ -216,12 +235,16 @@ impl Controller {
         assert_eq!(posture_ref.len(), kin.nq(), "posture reference length");
         let mut collision = collision;
         collision.set_braking_period(robot.config.period_s);
+        let delay = f64::from(robot.config.control.drive_delay_periods) * robot.config.period_s;
+        collision.set_drive_latency(delay, robot.config.control.drive_time_constant_s, nv);
         let levels = 3 + MAX_CLIENT_LEVELS;
         let rows = nv + collision.slots() + max_tasks * MAX_TASK_ROWS + nv;
         let hqp = Hqp::new(Capacity { vars: nv, levels, rows }, Settings::default())
             .expect("non-empty capacity");
         Self {
             period: robot.config.period_s,
+            delay,
+            q_pred: Vec::with_capacity(kin.nq()),
             prev: vec![0.0; nv],
             box_lo: vec![0.0; nv],
             box_hi: vec![0.0; nv],
@@ -410,6 +433,24 @@ impl Controller {
     /// # Panics
     /// If `q` or `command` do not match the model.
     pub fn step(&mut self, q: &[f64], command: &mut [f64]) -> StepFlags {
+        // The state this command will act on: the measured one moved on by the commands still
+        // in flight (see `control.drive-delay-periods`).
+        let mut qp = std::mem::take(&mut self.q_pred);
+        qp.clear();
+        qp.extend_from_slice(q);
+        if self.delay > 0.0 {
+            let nj = self.kin.limits().len();
+            let (qb, vb) = (q.len() - nj, self.kin.nv() - nj);
+            for i in 0..nj {
+                qp[qb + i] += self.delay * self.prev[vb + i];
+            }
+        }
+        let flags = self.step_at(&qp, command);
+        self.q_pred = qp;
+        flags
+    }
+
+    fn step_at(&mut self, q: &[f64], command: &mut [f64]) -> StepFlags {
         let nv = self.kin.nv();
         let mut flags = StepFlags::default();
         command.fill(0.0);
@@ -506,7 +547,9 @@ impl Controller {
             self.hqp.set_bounds(c, b.lo, b.hi);
             self.hqp.set_shapes_damping(c, b.position_binds);
         }
-        // Level 1: collision rows.
+        // Level 1: collision rows, each at the distance its pair will have when this command
+        // acts (the previous one still acting until then).
+        self.collision.set_in_flight(&self.prev);
         self.collision.write_rows_into(&self.kin, &mut self.hqp, nv);
         // Client levels.
         let mut j = nv + self.collision.slots();
@@ -626,6 +669,23 @@ impl Controller {
         }
         self.prev.copy_from_slice(&command[..nv]);
         command[..nv].iter().any(|&v| v != 0.0)
+    }
+
+    /// The controller's memory of each client level's damping (see [`DampingState`]).
+    pub fn damping_state(&self) -> DampingState {
+        DampingState { damped: self.level_damped, free_for: self.level_free }
+    }
+
+    /// Set the memory of the levels' damping, e.g. to another controller's to compare the two
+    /// at one state (with [`Self::set_previous_command`]). Non-finite entries count as 1
+    /// (fully damped) and 0 (not free).
+    pub fn set_damping_state(&mut self, s: &DampingState) {
+        for l in 0..MAX_CLIENT_LEVELS {
+            let d = s.damped[l];
+            self.level_damped[l] = if d.is_finite() { d.clamp(0.0, 1.0) } else { 1.0 };
+            let f = s.free_for[l];
+            self.level_free[l] = if f.is_finite() { f.max(0.0) } else { 0.0 };
+        }
     }
 
     /// The previous command (velocity columns), around which the next step's box is built.

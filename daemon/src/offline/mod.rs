@@ -2,6 +2,7 @@
 //! stays thin and tests can drive the same code. Cold paths: they allocate freely.
 
 pub mod capsules;
+pub mod drive;
 pub mod fit;
 pub mod hqp;
 pub mod kinematics;

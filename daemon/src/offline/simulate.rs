@@ -207,6 +207,13 @@ pub struct Scenario {
     /// Measurement delays, noise and losses.
     #[serde(default)]
     pub measurement: Measurement,
+    /// How the simulated joints follow the commands (`[drive]`, see
+    /// [`super::drive`]): by default a lag of τ = 5 ms after one period of delay, limited to
+    /// each joint's acceleration limit; `model = "ideal"` for perfect tracking. The
+    /// controller is configured for it (`control.drive-delay-periods` and
+    /// `control.drive-time-constant-s` set to the drive's delay and τ; 0 for `ideal`).
+    #[serde(default)]
+    pub drive: super::drive::DriveModel,
 }
 
 fn default_robot() -> String {
@@ -254,6 +261,11 @@ pub struct Trace {
     pub amax: Vec<f64>,
     /// Steps where the solver did not certify optimality.
     pub fallbacks: usize,
+    /// `vtrue[c][k]`: the simulated drive's actual velocity of joint c during step k
+    /// (the command's under the ideal drive) \[rad/s | m/s\].
+    pub vtrue: Vec<Vec<f64>>,
+    /// The drive model of the run.
+    pub drive: super::drive::DriveModel,
     /// `escape[i]`: for a body–obstacle item, the largest obstacle speed from which the body,
     /// at rest where the obstacle first came within the influence distance, keeps d_s with the
     /// joints' velocity and acceleration limits (see `escape_speed`: the smaller of
@@ -272,6 +284,23 @@ pub struct Trace {
 }
 
 impl Trace {
+    /// The largest RMS velocity tracking error of a joint over the run, relative to its
+    /// velocity limit (RMS over the steps of `vtrue − qdot`), and that joint's index.
+    pub fn max_tracking_rms_ratio(&self) -> (f64, usize) {
+        let base = self.qdot.len() - self.vtrue.len();
+        let mut worst = (0.0f64, 0usize);
+        for (c, v) in self.vtrue.iter().enumerate() {
+            let u = &self.qdot[base + c];
+            let n = v.len().min(u.len()).max(1);
+            let ms: f64 = v.iter().zip(u).map(|(a, b)| (a - b) * (a - b)).sum::<f64>() / n as f64;
+            let r = ms.sqrt() / self.vmax[c];
+            if r > worst.0 {
+                worst = (r, c);
+            }
+        }
+        worst
+    }
+
     /// Steps whose command could not meet every collision damper within the hard limits
     /// (`CMD_COLLISION_UNMET`).
     pub fn unmet_steps(&self) -> usize {
@@ -445,6 +474,7 @@ pub fn load(path: &Path) -> Result<(Scenario, LoadedRobot), OfflineError> {
         return Err(super::input_err(&file, "duration", "a duration in (0, 3600] s"));
     }
     check_measurement(&sc.measurement, &file)?;
+    sc.drive.validate().map_err(|e| super::input_err(&file, "drive", e.to_string()))?;
     for (i, o) in sc.obstacle.iter().enumerate() {
         check_obstacle(o, &format!("obstacle[{i}]"), &file)?;
     }
@@ -705,6 +735,13 @@ fn run_one(
     if sc.targets_from_initial {
         robot.config.control.posture_reference = initial.to_vec();
     }
+    // The controller is told the drive it runs on (a robot configured for its drives).
+    let (delay, tau) = match sc.drive {
+        super::drive::DriveModel::Ideal => (0, 0.0),
+        super::drive::DriveModel::Lag { tau_s, delay_periods } => (delay_periods, tau_s),
+    };
+    robot.config.control.drive_delay_periods = delay;
+    robot.config.control.drive_time_constant_s = tau;
     let dt = robot.config.period_s;
     let ctl = Controller::from_robot(&robot).expect("checked by load");
     let mut cycle = Cycle::new(ctl, u32::MAX);
@@ -764,6 +801,8 @@ fn run_one(
         vmax: kin.limits().iter().map(|l| l.velocity).collect(),
         amax: kin.limits().iter().map(|l| l.acceleration).collect(),
         fallbacks: 0,
+        vtrue: vec![Vec::with_capacity(steps); nq],
+        drive: sc.drive,
         escape: vec![None; n_items],
         approach_speed: op.approach_speed,
         obstacle_speed,
@@ -798,6 +837,7 @@ fn run_one(
     // True joint positions of the last `lag + 1` steps (the newest last).
     let lag = (ms.joint_latency.max(0.0) / dt).round() as usize;
     let mut q_true = initial.to_vec();
+    let mut drive = super::drive::Drive::new(sc.drive, dt, &trace.amax).expect("checked by `run`");
     let mut history: std::collections::VecDeque<Vec<f64>> =
         std::collections::VecDeque::with_capacity(lag + 1);
     let mut state = JointState::zeroed();
@@ -882,13 +922,16 @@ fn run_one(
                 sh.on_joint_state(&state, k as u64);
             }
         }
-        // The hard limits' box is around the previous command: the shadow answers the same
-        // state, so it gets the same previous command (the lower task's past is part of the
-        // state, as the positions are).
+        // The hard limits' box is around the previous command, and each level's damping
+        // follows its past: the shadow answers the same state, so it gets the same previous
+        // command and damping memory (the lower task's past is part of the state, as the
+        // positions are; see `control::DampingState`).
         prev_cmd.copy_from_slice(cycle.controller().previous_command());
+        let damping = cycle.controller().damping_state();
         cycle.step(k as u64, t, false, &mut cmd);
         if let Some(sh) = shadow_cycle.as_mut() {
             sh.set_previous_command(&prev_cmd);
+            sh.set_damping_state(&damping);
             sh.step(k as u64, t, false, &mut shadow_cmd);
             let kk = cycle.controller().kinematics();
             let nv = kk.nv();
@@ -963,9 +1006,10 @@ fn run_one(
         for c in 0..nq {
             trace.q[c].push(q_true[c]);
         }
-        // The kinematic robot follows the command.
-        for (p, v) in q_true.iter_mut().zip(&cmd.velocity[kin.nv() - nq..]) {
-            *p += v * dt;
+        // The robot follows the command through its drives.
+        drive.step(&cmd.velocity[kin.nv() - nq..kin.nv()], &mut q_true);
+        for c in 0..nq {
+            trace.vtrue[c].push(drive.velocity()[c]);
         }
     }
     trace
@@ -1009,6 +1053,9 @@ fn escape_speed(
 /// # Errors
 /// Task entries that do not resolve (key path and reason).
 pub fn run(sc: &Scenario, robot: &LoadedRobot, file: &str) -> Result<Outcome, OfflineError> {
+    let amax: Vec<f64> = robot.kinematics.limits().iter().map(|l| l.acceleration).collect();
+    super::drive::Drive::new(sc.drive, 1e-3, &amax)
+        .map_err(|e| super::input_err(file, "drive", e.to_string()))?;
     let mut specs: Vec<Option<TaskSpec>> = sc
         .task
         .iter()
@@ -1145,11 +1192,12 @@ pub fn run(sc: &Scenario, robot: &LoadedRobot, file: &str) -> Result<Outcome, Of
 pub fn summary(o: &Outcome) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "{}", o.scenario.name);
+    let _ = writeln!(s, "  drive: {}", o.scenario.drive.describe());
     for r in &o.runs {
         let (m, i) = r.min_margin();
         let _ = writeln!(
             s,
-            "  {:<18} min d − d_s {:+.4} m ({}), crossings of d_s {}, velocity reversals {}, solver fallbacks {}, dampers unmet {} steps, max |q̈|/a_max {:.3}{}",
+            "  {:<18} min d − d_s {:+.4} m ({}), crossings of d_s {}, velocity reversals {}, solver fallbacks {}, dampers unmet {} steps, max |q̈|/a_max {:.3}, tracking RMS ≤ {:.1} % of v_max{}",
             if r.label.is_empty() { "run" } else { &r.label },
             m,
             r.items.get(i).map_or("-", |it| it.name.as_str()),
@@ -1158,6 +1206,7 @@ pub fn summary(o: &Outcome) -> String {
             r.fallbacks,
             r.unmet_steps(),
             r.max_acceleration_ratio().0,
+            100.0 * r.max_tracking_rms_ratio().0,
             r.escape_speed().map_or(String::new(), |(v, i)| format!(
                 ", escape speed {v:.3} m/s ({}, where it came within reach)",
                 r.items[i].name
