@@ -146,7 +146,7 @@ impl Drop for Daemon {
 }
 
 /// What the simulated robot saw of one command.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 struct Seen {
     cycle: u64,
     stamp_ns: u64,
@@ -156,6 +156,9 @@ struct Seen {
     finite: bool,
     /// Largest |v| / v_max over the joints.
     speed_ratio: f64,
+    /// The joint velocities and the command's positions.
+    velocity: Vec<f64>,
+    position: Vec<f64>,
 }
 
 #[derive(Default)]
@@ -200,6 +203,8 @@ impl Sim {
                         age: c.state_age_cycles,
                         finite,
                         speed_ratio,
+                        velocity: v[..n.min(v.len())].to_vec(),
+                        position: c.position[..n].to_vec(),
                     });
                     if c.state_sequence == seq && c.dof as usize == n && finite {
                         q.copy_from_slice(&c.position[..n]);
@@ -314,6 +319,7 @@ fn the_daemon_moves_the_robot_refuses_bad_input_and_holds_on_stale_state() {
     let st = wait_status(&status, Duration::from_secs(20), "commanding", |s| {
         s.runtime & RT_COMMANDING != 0
     });
+    let rate = st.rate_hz;
     // As root, SCHED_FIFO and mlockall are granted (otherwise the daemon warns and runs).
     let root = std::fs::read_to_string("/proc/self/status").is_ok_and(|t| {
         t.lines().any(|l| l.starts_with("Uid:") && l.split_whitespace().nth(1) == Some("0"))
@@ -561,6 +567,37 @@ fn the_daemon_moves_the_robot_refuses_bad_input_and_holds_on_stale_state() {
     for c in &all {
         assert!(c.finite && c.speed_ratio <= 1.0 + 1e-12, "{c:?}");
     }
+    // On the wire, through the NaN state's and the stale input's stops as everywhere: every
+    // change between consecutive commands within the acceleration limits (1e-9 relative), and
+    // every held command's positions the previous command's plus one period of its velocity,
+    // inside the position limits (the integrated ramp).
+    let lim = hik_daemon::setup::load(&ConfigSource::parse("builtin:reem-like"))
+        .unwrap()
+        .kinematics
+        .limits()
+        .to_vec();
+    let dt = 1.0 / rate;
+    let (mut pairs, mut held) = (0, 0);
+    for w in all.windows(2) {
+        let (a, b) = (&w[0], &w[1]);
+        if b.cycle != a.cycle + 1 && b.flags & CMD_OVERRUN == 0 {
+            continue; // a command the test's subscriber missed
+        }
+        pairs += 1;
+        for (j, l) in lim.iter().enumerate() {
+            let dv = (b.velocity[j] - a.velocity[j]).abs();
+            assert!(
+                dv <= l.acceleration * dt * (1.0 + 1e-9),
+                "joint {j}: |Δv| {dv}: {a:?} → {b:?}"
+            );
+            if b.flags & CMD_HOLD != 0 {
+                let p = (a.position[j] + dt * b.velocity[j]).clamp(l.lower, l.upper);
+                assert!((b.position[j] - p).abs() <= 1e-12 * (1.0 + p.abs()), "joint {j}: {b:?}");
+            }
+        }
+        held += usize::from(b.flags & CMD_HOLD != 0);
+    }
+    assert!(pairs > 1000 && held > 10, "{pairs} consecutive pairs, {held} held");
 
     // The whole cycle, inputs to publishing, allocated nothing after warm-up: nothing outside
     // iceoryx2's calls ever, and nothing inside them while no client comes or goes.
@@ -741,7 +778,7 @@ fn the_2014_rate_of_100_hz_works_and_sigint_stops_it() {
     let half = seen.len() / 2;
     let mut periods: Vec<f64> = (0..seen.len() - half)
         .map(|i| {
-            let (a, b) = (seen[i], seen[i + half]);
+            let (a, b) = (&seen[i], &seen[i + half]);
             (b.stamp_ns - a.stamp_ns) as f64 / (b.cycle - a.cycle) as f64
         })
         .collect();

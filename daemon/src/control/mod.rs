@@ -99,7 +99,7 @@ pub struct StepFlags {
     pub limits_gave_way: bool,
     /// Some collision damper could not be met within the hard limits' box: the collision
     /// level was solved in the least-squares sense under the box (the command keeps the box;
-    /// see [`Controller::collision_unmet`]).
+    /// the check is in `Controller::step`).
     pub collision_unmet: bool,
 }
 
