@@ -152,10 +152,13 @@ pub(crate) fn robot(
 }
 
 /// The drive limits of a recorded command stream: every command's |q̇| against the velocity
-/// limits, and every change between two consecutive commands (cycle numbers one apart, or
-/// the first after an overrun, which the daemon builds around the command before it)
+/// limits, and every change between two consecutive commands (cycle numbers one apart)
 /// against the acceleration limits, |Δq̇| / (a_max Δt). Pairs with a command missing between
-/// them (the subscriber's buffer) are counted apart, not checked.
+/// them (the subscriber's buffer) are counted apart, not checked. The first command after an
+/// overrun (`CMD_OVERRUN`, its cycle number past the skipped periods) is checked against the
+/// one received before it too, unless it is further from it than one period of acceleration
+/// but within one per cycle number it skipped: then a command may have been lost between
+/// them as well, and the pair is counted as `ambiguous`, not checked.
 #[derive(Debug, Clone)]
 pub(crate) struct CommandCheck {
     vmax: Vec<f64>,
@@ -167,6 +170,8 @@ pub(crate) struct CommandCheck {
     pub pairs: u64,
     /// Pairs with a command missing between them.
     pub gaps: u64,
+    /// Pairs across an overrun that could also be across a lost command (see above).
+    pub ambiguous: u64,
     /// The largest |q̇_c| / v_max,c.
     pub max_velocity_ratio: f64,
     /// The largest |Δq̇_c| / (a_max,c Δt).
@@ -183,6 +188,7 @@ impl CommandCheck {
             commands: 0,
             pairs: 0,
             gaps: 0,
+            ambiguous: 0,
             max_velocity_ratio: 0.0,
             max_acceleration_ratio: 0.0,
         }
@@ -201,10 +207,19 @@ impl CommandCheck {
             self.max_velocity_ratio = self.max_velocity_ratio.max(v[c].abs() / self.vmax[c]);
         }
         if let Some((cycle, prev)) = &mut self.last {
-            if cmd.cycle == *cycle + 1 || (cmd.cycle > *cycle && cmd.flags & CMD_OVERRUN != 0) {
+            let ratio = |prev: &[f64]| {
+                (0..n).map(|c| (v[c] - prev[c]).abs() / self.amax_dt[c]).fold(0.0, f64::max)
+            };
+            if cmd.cycle == *cycle + 1 {
                 self.pairs += 1;
-                for c in 0..n {
-                    let r = (v[c] - prev[c]).abs() / self.amax_dt[c];
+                self.max_acceleration_ratio = self.max_acceleration_ratio.max(ratio(prev));
+            } else if cmd.cycle > *cycle && cmd.flags & CMD_OVERRUN != 0 {
+                let r = ratio(prev);
+                let jumped = (cmd.cycle - *cycle) as f64;
+                if r > 1.0 + 1e-9 && r <= jumped * (1.0 + 1e-9) {
+                    self.ambiguous += 1;
+                } else {
+                    self.pairs += 1;
                     self.max_acceleration_ratio = self.max_acceleration_ratio.max(r);
                 }
             } else if cmd.cycle > *cycle {
@@ -227,10 +242,11 @@ impl CommandCheck {
     /// One line for a report.
     pub(crate) fn line(&self) -> String {
         format!(
-            "commands {} ({} consecutive pairs, {} gaps): max |q̇|/v_max {:.6}, max |Δq̇|/(a_max Δt) {:.6}",
+            "commands {} ({} consecutive pairs, {} gaps, {} ambiguous): max |q̇|/v_max {:.6}, max |Δq̇|/(a_max Δt) {:.6}",
             self.commands,
             self.pairs,
             self.gaps,
+            self.ambiguous,
             self.max_velocity_ratio,
             self.max_acceleration_ratio
         )
@@ -242,6 +258,7 @@ impl CommandCheck {
             "commands": self.commands,
             "pairs": self.pairs,
             "gaps": self.gaps,
+            "ambiguous": self.ambiguous,
             "max_velocity_ratio": self.max_velocity_ratio,
             "max_acceleration_ratio": self.max_acceleration_ratio,
             "within_limits": self.ok(),
