@@ -580,17 +580,21 @@ fn the_daemon_moves_the_robot_refuses_bad_input_and_holds_on_stale_state() {
     let (mut pairs, mut held) = (0, 0);
     for w in all.windows(2) {
         let (a, b) = (&w[0], &w[1]);
+        // Consecutive commands only: across an overrun (the cycle number jumps past the skipped
+        // periods) a command the test's subscriber missed cannot be told apart, so the change
+        // may be up to one period of acceleration per cycle number.
         if b.cycle != a.cycle + 1 && b.flags & CMD_OVERRUN == 0 {
             continue; // a command the test's subscriber missed
         }
+        let steps = if b.cycle == a.cycle + 1 { 1.0 } else { (b.cycle - a.cycle) as f64 };
         pairs += 1;
         for (j, l) in lim.iter().enumerate() {
             let dv = (b.velocity[j] - a.velocity[j]).abs();
             assert!(
-                dv <= l.acceleration * dt * (1.0 + 1e-9),
+                dv <= steps * l.acceleration * dt * (1.0 + 1e-9),
                 "joint {j}: |Δv| {dv}: {a:?} → {b:?}"
             );
-            if b.flags & CMD_HOLD != 0 {
+            if b.flags & CMD_HOLD != 0 && steps == 1.0 {
                 let p = (a.position[j] + dt * b.velocity[j]).clamp(l.lower, l.upper);
                 assert!((b.position[j] - p).abs() <= 1e-12 * (1.0 + p.abs()), "joint {j}: {b:?}");
             }
