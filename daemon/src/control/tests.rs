@@ -137,6 +137,19 @@ mod cycle {
         (Cycle::new(c, stale_after), nq)
     }
 
+    /// A sphere of radius `r` at `p` moving at `v` \[m, m/s\], alive for `ttl` \[s\].
+    fn sphere(id: u32, r: f64, p: [f64; 3], v: [f64; 3], ttl: f64) -> ObstacleMsg {
+        ObstacleMsg {
+            id,
+            shape: ShapeCode::Sphere as u32,
+            size: [r, 0.0, 0.0],
+            position: p,
+            linear_velocity: v,
+            ttl_s: ttl,
+            ..ObstacleMsg::EMPTY
+        }
+    }
+
     fn state(nq: usize, seq: u64, v: f64) -> JointState {
         let mut s = JointState::zeroed();
         s.dof = nq as u32;
@@ -319,14 +332,7 @@ mod cycle {
         let (mut c, nq) = cycle(2);
         let mut set = ObstacleSet::empty();
         set.count = 3;
-        set.obstacles[0] = ObstacleMsg {
-            id: 1,
-            shape: ShapeCode::Sphere as u32,
-            size: [0.1, 0.0, 0.0],
-            position: [0.5, 0.0, 0.5],
-            ttl_s: 1.0,
-            ..ObstacleMsg::EMPTY
-        };
+        set.obstacles[0] = sphere(1, 0.1, [0.5, 0.0, 0.5], [0.0; 3], 1.0);
         set.obstacles[1] = ObstacleMsg { id: 2, shape: 9, ttl_s: 1.0, ..set.obstacles[0] };
         set.obstacles[2] = ObstacleMsg { id: 3, size: [f64::NAN; 3], ..set.obstacles[0] };
         assert_eq!(c.on_obstacles(&set, 0.0), 2);
@@ -386,18 +392,10 @@ mod cycle {
                     break d.normalize();
                 }
             };
-            let sphere = |p: Vector3<f64>, v: Vector3<f64>| {
+            let one_sphere = |p: Vector3<f64>, v: Vector3<f64>| {
                 let mut set = ObstacleSet::empty();
                 set.count = 1;
-                set.obstacles[0] = ObstacleMsg {
-                    id: 1,
-                    shape: ShapeCode::Sphere as u32,
-                    size: [0.05, 0.0, 0.0],
-                    position: p.into(),
-                    linear_velocity: v.into(),
-                    ttl_s: 10.0,
-                    ..ObstacleMsg::EMPTY
-                };
+                set.obstacles[0] = sphere(1, 0.05, p.into(), v.into(), 10.0);
                 set
             };
             // Find the distance, then bring the sphere to 2 mm outside d_s, rushing in.
@@ -406,14 +404,14 @@ mod cycle {
             let speed = if run % 3 == 2 { rng.uniform(0.0, 0.01) } else { rng.uniform(1.0, 3.0) };
             let mut status = Status::zeroed();
             for k in 1..4 {
-                assert_eq!(c.on_obstacles(&sphere(p, Vector3::zeros()), 0.0), 0);
+                assert_eq!(c.on_obstacles(&one_sphere(p, Vector3::zeros()), 0.0), 0);
                 assert!(c.on_joint_state(&st, k));
                 c.set_previous_command(&vec![0.0; nv]);
                 assert!(c.step(k, 0.0, false, &mut cmd));
                 c.fill_status(&mut status);
                 p -= dir * (status.min_obstacle_distance - ds - 0.002);
             }
-            assert_eq!(c.on_obstacles(&sphere(p, -dir * speed), 0.0), 0);
+            assert_eq!(c.on_obstacles(&one_sphere(p, -dir * speed), 0.0), 0);
             assert!(c.on_joint_state(&st, 4));
             c.set_previous_command(&vec![0.0; nv]);
             assert!(c.step(4, 0.0, false, &mut cmd));

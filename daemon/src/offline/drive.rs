@@ -79,6 +79,19 @@ impl DriveModel {
         }
     }
 
+    /// Check the parameters and that joints with acceleration limits `amax` can be driven
+    /// (the lag saturates at each limit: positive and finite).
+    pub fn validate_for(&self, amax: &[f64]) -> Result<(), DriveError> {
+        self.validate()?;
+        if let Self::Lag { .. } = self
+            && let Some((joint, &value)) =
+                amax.iter().enumerate().find(|(_, a)| !(a.is_finite() && **a > 0.0))
+        {
+            return Err(DriveError::Acceleration { joint, value });
+        }
+        Ok(())
+    }
+
     /// One line for logs and reports, e.g. `lag (τ 5.0 ms, delay 1 period)`.
     pub fn describe(&self) -> String {
         match *self {
@@ -129,13 +142,7 @@ impl Drive {
     /// Drives of `amax.len()` joints with acceleration limits `amax` \[rad/s² | m/s²\] at
     /// period `dt` \[s\], at rest.
     pub fn new(model: DriveModel, dt: f64, amax: &[f64]) -> Result<Self, DriveError> {
-        model.validate()?;
-        if let DriveModel::Lag { .. } = model
-            && let Some((joint, &value)) =
-                amax.iter().enumerate().find(|(_, a)| !(a.is_finite() && **a > 0.0))
-        {
-            return Err(DriveError::Acceleration { joint, value });
-        }
+        model.validate_for(amax)?;
         let (alpha, delay) = match model {
             DriveModel::Ideal => (1.0, 0),
             DriveModel::Lag { tau_s, delay_periods } => {

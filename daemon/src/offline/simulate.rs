@@ -1054,8 +1054,7 @@ fn escape_speed(
 /// Task entries that do not resolve (key path and reason).
 pub fn run(sc: &Scenario, robot: &LoadedRobot, file: &str) -> Result<Outcome, OfflineError> {
     let amax: Vec<f64> = robot.kinematics.limits().iter().map(|l| l.acceleration).collect();
-    super::drive::Drive::new(sc.drive, 1e-3, &amax)
-        .map_err(|e| super::input_err(file, "drive", e.to_string()))?;
+    sc.drive.validate_for(&amax).map_err(|e| super::input_err(file, "drive", e.to_string()))?;
     let mut specs: Vec<Option<TaskSpec>> = sc
         .task
         .iter()
