@@ -101,7 +101,7 @@ pub(crate) fn robot(
     initial: Vec<f64>,
     rate: f64,
     drive: DriveModel,
-    limits: &[(f64, f64)],
+    limits: &[(f64, f64, f64)],
     stop: &AtomicBool,
     lat: &Mutex<Histogram<u64>>,
     bad: &AtomicU64,
@@ -158,12 +158,18 @@ pub(crate) fn robot(
 /// overrun (`CMD_OVERRUN`, its cycle number past the skipped periods) is checked against the
 /// one received before it too, unless it is further from it than one period of acceleration
 /// but within one per cycle number it skipped: then a command may have been lost between
-/// them as well, and the pair is counted as `ambiguous`, not checked.
+/// them as well, and the pair is counted as `ambiguous`, not checked. Where a joint has a jerk
+/// limit, every three commands with consecutive cycle numbers are checked against it,
+/// |Δ²q̇| / (j_max Δt²).
 #[derive(Debug, Clone)]
 pub(crate) struct CommandCheck {
     vmax: Vec<f64>,
     amax_dt: Vec<f64>,
+    jmax_dt2: Vec<f64>,
     last: Option<(u64, Vec<f64>)>,
+    /// The change into the last command, when its pair was consecutive (`has_step`).
+    last_step: Vec<f64>,
+    has_step: bool,
     /// Commands seen.
     pub commands: u64,
     /// Consecutive pairs checked.
@@ -176,15 +182,25 @@ pub(crate) struct CommandCheck {
     pub max_velocity_ratio: f64,
     /// The largest |Δq̇_c| / (a_max,c Δt).
     pub max_acceleration_ratio: f64,
+    /// Three commands with consecutive cycle numbers checked against the jerk limits.
+    pub triples: u64,
+    /// The largest |Δ²q̇_c| / (j_max,c Δt²) over the joints with a jerk limit (0: none).
+    pub max_jerk_ratio: f64,
 }
 
 impl CommandCheck {
-    /// For joints with (velocity, acceleration) limits `limits` at period `dt` \[s\].
-    pub(crate) fn new(limits: &[(f64, f64)], dt: f64) -> Self {
+    /// For joints with (velocity, acceleration, jerk) limits `limits` (jerk +∞: none) at
+    /// period `dt` \[s\].
+    pub(crate) fn new(limits: &[(f64, f64, f64)], dt: f64) -> Self {
         Self {
             vmax: limits.iter().map(|l| l.0).collect(),
             amax_dt: limits.iter().map(|l| l.1 * dt).collect(),
+            jmax_dt2: limits.iter().map(|l| l.2 * dt * dt).collect(),
             last: None,
+            last_step: vec![0.0; limits.len()],
+            has_step: false,
+            triples: 0,
+            max_jerk_ratio: 0.0,
             commands: 0,
             pairs: 0,
             gaps: 0,
@@ -210,9 +226,20 @@ impl CommandCheck {
             let ratio = |prev: &[f64]| {
                 (0..n).map(|c| (v[c] - prev[c]).abs() / self.amax_dt[c]).fold(0.0, f64::max)
             };
-            if cmd.cycle == *cycle + 1 {
+            let consecutive = cmd.cycle == *cycle + 1;
+            if consecutive {
                 self.pairs += 1;
                 self.max_acceleration_ratio = self.max_acceleration_ratio.max(ratio(prev));
+                if self.has_step {
+                    self.triples += 1;
+                    for c in 0..n {
+                        if self.jmax_dt2[c].is_finite() {
+                            let d2 = v[c] - prev[c] - self.last_step[c];
+                            self.max_jerk_ratio =
+                                self.max_jerk_ratio.max(d2.abs() / self.jmax_dt2[c]);
+                        }
+                    }
+                }
             } else if cmd.cycle > *cycle && cmd.flags & CMD_OVERRUN != 0 {
                 let r = ratio(prev);
                 let jumped = (cmd.cycle - *cycle) as f64;
@@ -225,6 +252,10 @@ impl CommandCheck {
             } else if cmd.cycle > *cycle {
                 self.gaps += 1;
             }
+            for c in 0..n {
+                self.last_step[c] = v[c] - prev[c];
+            }
+            self.has_step = consecutive;
             *cycle = cmd.cycle;
             prev.copy_from_slice(v);
         } else {
@@ -237,18 +268,27 @@ impl CommandCheck {
         self.pairs > 0
             && self.max_velocity_ratio <= 1.0 + 1e-9
             && self.max_acceleration_ratio <= 1.0 + 1e-9
+            && self.max_jerk_ratio <= 1.0 + 1e-9
     }
 
     /// One line for a report.
     pub(crate) fn line(&self) -> String {
         format!(
-            "commands {} ({} consecutive pairs, {} gaps, {} ambiguous): max |q̇|/v_max {:.6}, max |Δq̇|/(a_max Δt) {:.6}",
+            "commands {} ({} consecutive pairs, {} gaps, {} ambiguous): max |q̇|/v_max {:.6}, max |Δq̇|/(a_max Δt) {:.6}{}",
             self.commands,
             self.pairs,
             self.gaps,
             self.ambiguous,
             self.max_velocity_ratio,
-            self.max_acceleration_ratio
+            self.max_acceleration_ratio,
+            if self.jmax_dt2.iter().any(|j| j.is_finite()) {
+                format!(
+                    ", max |Δ²q̇|/(j_max Δt²) {:.6} over {} triples",
+                    self.max_jerk_ratio, self.triples
+                )
+            } else {
+                String::new()
+            }
         )
     }
 
@@ -261,6 +301,8 @@ impl CommandCheck {
             "ambiguous": self.ambiguous,
             "max_velocity_ratio": self.max_velocity_ratio,
             "max_acceleration_ratio": self.max_acceleration_ratio,
+            "triples": self.triples,
+            "max_jerk_ratio": self.max_jerk_ratio,
             "within_limits": self.ok(),
         })
     }
@@ -466,8 +508,8 @@ pub fn run(a: &BenchArgs) -> Result<(), ClientError> {
     let model = hik_daemon::setup::load(&hik_config::ConfigSource::File(config.clone()))
         .map_err(|e| err(e.to_string()))?;
     let initial = model.config.control.posture_reference.clone();
-    let limits: Vec<(f64, f64)> =
-        model.kinematics.limits().iter().map(|l| (l.velocity, l.acceleration)).collect();
+    let limits: Vec<(f64, f64, f64)> =
+        model.kinematics.limits().iter().map(|l| (l.velocity, l.acceleration, l.jerk)).collect();
     // The hands' positions at the posture: the targets circle around them.
     let mut kin = model.kinematics.clone();
     kin.update(&initial);

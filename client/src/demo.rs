@@ -227,8 +227,8 @@ fn simulate(
 ) -> Result<crate::bench::CommandCheck, ClientError> {
     let model = hik_daemon::setup::load(&hik_config::ConfigSource::parse("builtin:reem-like"))
         .map_err(|e| err(e.to_string()))?;
-    let limits: Vec<(f64, f64)> =
-        model.kinematics.limits().iter().map(|l| (l.velocity, l.acceleration)).collect();
+    let limits: Vec<(f64, f64, f64)> =
+        model.kinematics.limits().iter().map(|l| (l.velocity, l.acceleration, l.jerk)).collect();
     let n = limits.len();
     let c = Connection::open(prefix, robot)?;
     let state = c.joint_state_publisher()?;

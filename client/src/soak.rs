@@ -68,8 +68,8 @@ pub fn run(a: &SoakArgs) -> Result<(), ClientError> {
     let model = hik_daemon::setup::load(&hik_config::ConfigSource::File(config.clone()))
         .map_err(|e| err(e.to_string()))?;
     let initial = model.config.control.posture_reference.clone();
-    let limits: Vec<(f64, f64)> =
-        model.kinematics.limits().iter().map(|l| (l.velocity, l.acceleration)).collect();
+    let limits: Vec<(f64, f64, f64)> =
+        model.kinematics.limits().iter().map(|l| (l.velocity, l.acceleration, l.jerk)).collect();
     let name = "reem-like".to_owned();
     let prefix = format!("hik-soak-{}", std::process::id());
     let report = a.out.join("hikd-report.json");

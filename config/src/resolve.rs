@@ -10,10 +10,6 @@ use crate::limits::{
 };
 use crate::resolved::*;
 
-/// Why a jerk limit is refused.
-pub const JERK_UNSUPPORTED: &str = "jerk limits are not bounded by the cycle yet (acceleration \
-     limits are); remove the key, or set has_jerk_limits: false in an imported file";
-
 /// Lowest accepted control rate \[Hz\].
 pub const MIN_RATE_HZ: f64 = 1.0;
 /// Highest accepted control rate \[Hz\].
@@ -297,18 +293,6 @@ pub fn resolve_with_limits(
                 lim.jerk = f64::INFINITY;
             }
         }
-    }
-    // Jerk limits are read (and shown) but the cycle does not bound jerk yet: refuse them
-    // rather than accept a limit that is not kept.
-    for (c, &j) in controlled.iter().enumerate() {
-        let name = &facts.joints[j].name;
-        let key = match jerk_from[c] {
-            LimitOrigin::None => continue,
-            LimitOrigin::Joint => format!("robot.limits.{name}.jerk"),
-            LimitOrigin::Imported => format!("robot.joint-limits: joint_limits.{name}.max_jerk"),
-            _ => "robot.default-limits.jerk".to_owned(),
-        };
-        s.push(key, K::Unsupported(JERK_UNSUPPORTED.into()));
     }
     s.errors.dedup();
     let mut joints = Vec::with_capacity(controlled.len());

@@ -392,10 +392,10 @@ fn acceleration_limits_come_from_overrides_imports_defaults_or_the_conservative_
 }
 
 #[test]
-fn bad_acceleration_values_and_jerk_limits_are_refused_with_their_key() {
+fn bad_acceleration_and_jerk_values_are_refused_with_their_key() {
     use crate::limits::ImportedLimits;
     let text = "[robot.default-limits]\nacceleration = -1.0\n[robot.limits.j1]\nacceleration = \
-                0.0\njerk = 100.0\n";
+                0.0\njerk = -100.0\n";
     let f = parse_str(text, "e.toml").unwrap();
     let e = resolve(&f, "e.toml", &facts()).expect_err("refused").0;
     let keys: Vec<_> = e.iter().map(|e| e.key.as_str()).collect();
@@ -403,12 +403,11 @@ fn bad_acceleration_values_and_jerk_limits_are_refused_with_their_key() {
         keys,
         [
             "robot.limits.j1.acceleration",
-            "robot.default-limits.acceleration",
-            "robot.limits.j1.jerk"
+            "robot.limits.j1.jerk",
+            "robot.default-limits.acceleration"
         ]
     );
-    // Jerk limits are not kept by the cycle yet: refused, saying so.
-    assert!(e[2].to_string().contains("jerk limits are not bounded"), "{}", e[2]);
+    assert!(e[1].to_string().contains("a jerk > 0"), "{}", e[1]);
     // A limit in use must be a number > 0; not YAML, or no joint_limits map: an error.
     let bad = ImportedLimits::from_yaml("joint_limits:\n  j1:\n    max_acceleration: -2\n", "b.y")
         .expect_err("negative")
@@ -427,5 +426,38 @@ fn the_stop_timeout_is_checked() {
         let f = parse_str(&format!("[daemon]\nstop-timeout-s = {bad}\n"), "s.toml").unwrap();
         let e = resolve(&f, "s.toml", &facts()).expect_err(bad).0;
         assert_eq!(e[0].key, "daemon.stop-timeout-s", "{bad}");
+    }
+}
+
+/// Jerk limits: an override, the imported file or the robot default, each later source only
+/// tightening; none configured: no jerk limit.
+#[test]
+fn jerk_limits_come_from_overrides_imports_or_the_robot_default() {
+    use crate::limits::{ImportedLimits, LimitOrigin};
+    use crate::resolve_with_limits;
+    let text = "[robot]\njoint-limits = \"l.yaml\"\n[robot.default-limits]\njerk = 900.0\n\
+                [robot.limits.j1]\njerk = 300.0\n";
+    let f = parse_str(text, "j.toml").unwrap();
+    let yaml = "joint_limits:\n  j1:\n    has_jerk_limits: true\n    max_jerk: 400.0\n  j2:\n    \
+                has_jerk_limits: true\n    max_jerk: 5000.0\n";
+    let imp = ImportedLimits::from_yaml(yaml, "l.yaml").unwrap();
+    let r = resolve_with_limits(&f, "j.toml", &facts(), Some(&imp)).unwrap();
+    let (j1, j2) = (&r.robot.joints[0], &r.robot.joints[1]);
+    assert_eq!((j1.limits.jerk, j1.jerk_from), (300.0, LimitOrigin::Joint));
+    // The import names j2: its value, not the robot default.
+    assert_eq!((j2.limits.jerk, j2.jerk_from), (5000.0, LimitOrigin::Imported));
+    // An override above the imported value: refused at its key.
+    let f = parse_str(
+        "[robot]\njoint-limits = \"l.yaml\"\n[robot.limits.j1]\njerk = 500.0\n",
+        "k.toml",
+    )
+    .unwrap();
+    let e = resolve_with_limits(&f, "k.toml", &facts(), Some(&imp)).expect_err("widens").0;
+    assert_eq!(e[0].key, "robot.limits.j1.jerk");
+    // Only a robot default: every joint has it.
+    let f = parse_str("[robot.default-limits]\njerk = 800.0\n", "m.toml").unwrap();
+    let r = resolve(&f, "m.toml", &facts()).unwrap();
+    for j in &r.robot.joints {
+        assert_eq!((j.limits.jerk, j.jerk_from), (800.0, LimitOrigin::RobotDefault));
     }
 }

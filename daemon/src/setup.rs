@@ -173,6 +173,23 @@ impl LoadedRobot {
                 hik_config::limits::CONSERVATIVE_ACCELERATION_PRISMATIC
             );
         }
+        let dt = self.config.period_s;
+        for j in &r.joints {
+            let l = &j.limits;
+            let used = crate::control::limits::effective_step(l.acceleration, l.jerk, dt) / dt;
+            if used < l.acceleration {
+                let _ = writeln!(
+                    s,
+                    "note: {}: its jerk limit needs more than {} periods to reach its acceleration \
+                     limit at {} Hz; the cycle uses {:.4} instead of {:.4} for it",
+                    j.name,
+                    crate::control::limits::MAX_RAMP,
+                    1.0 / dt,
+                    used,
+                    l.acceleration
+                );
+            }
+        }
         if !r.followers.is_empty() {
             let _ = writeln!(s, "mimic joints: {}", r.followers.len());
             for f in &r.followers {

@@ -240,8 +240,8 @@ fn configured_tasks_are_checked_against_the_model() {
 }
 
 /// The Panda from ../shared with MoveIt's `joint_limits.yaml`: its acceleration limits are
-/// imported and printed with where they come from; Franka's datasheet file, which carries jerk
-/// limits, is refused with the reason (jerk limits are not kept yet).
+/// imported and printed with where they come from; so are the acceleration and jerk limits of
+/// Franka's datasheet file.
 #[test]
 fn a_moveit_joint_limits_file_is_imported_and_printed() {
     let Some(shared) = hik_tests::shared_or_skip("a_moveit_joint_limits_file_is_imported") else {
@@ -264,7 +264,10 @@ fn a_moveit_joint_limits_file_is_imported_and_printed() {
     assert!(!out.contains("conservative"), "{out}");
     let sheet = shared.join("robots/panda-limits/franka_datasheet.yaml");
     let text = text.replace(&moveit.display().to_string(), &sheet.display().to_string());
-    let (ok, _, err) = check(&write(&dir, "sheet.toml", &text));
-    assert!(!ok);
-    assert!(err.contains("max_jerk") && err.contains("jerk limits are not bounded"), "{err}");
+    let (ok, out, err) = check(&write(&dir, "sheet.toml", &text));
+    assert!(ok, "{err}");
+    let line = out.lines().find(|l| l.contains("panda_joint2")).expect("joint 2 listed");
+    // Acceleration 7.5 rad/s² and jerk 3 750 rad/s³, both from the file.
+    assert!(line.contains("7.5000") && line.contains("3750.0"), "{line}");
+    assert_eq!(line.matches("(imported)").count(), 2, "{line}");
 }

@@ -34,8 +34,8 @@ fn steps(r: &Trace) -> usize {
     r.t.len()
 }
 
-/// Every command within the drives' velocity and acceleration limits (1e-9 relative), the
-/// first one's change from rest included.
+/// Every command within the drives' velocity, acceleration and (where configured) jerk
+/// limits (1e-9 relative), the first ones' change from rest included.
 fn assert_drivable(r: &Trace, what: &str) {
     let v = r.max_velocity_ratio();
     assert!(v <= 1.0 + 1e-9, "{what}: a command at {v} × its velocity limit");
@@ -45,6 +45,8 @@ fn assert_drivable(r: &Trace, what: &str) {
         "{what}: joint {} at step {k}: {a} × its acceleration limit",
         r.joints[c]
     );
+    let (j, c, k) = r.max_jerk_ratio();
+    assert!(j <= 1.0 + 1e-9, "{what}: joint {} at step {k}: {j} × its jerk limit", r.joints[c]);
 }
 
 /// Safety, no oscillation, no chatter, a certified solve every step, drivable commands.

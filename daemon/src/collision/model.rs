@@ -266,16 +266,21 @@ impl CollisionModel {
     /// the change of Ḋ that the joint step Δq̇ = α r with α = min_c a_cΔt/|r_c| gives in one
     /// period divided by Δt: a step inside every joint's acceleration box, so the pair can
     /// brake at least this hard (along r; the optimum over the box, Σ|r_c| a_c, needs every
-    /// joint at its limit and is not guaranteed). None when the row cannot brake at all
-    /// (a zero row) or no period is set.
+    /// joint at its limit and is not guaranteed). Where the row's joints have jerk limits,
+    /// the braking starts only after their longest acceleration ramp, +a to −a
+    /// ([`crate::control::limits::ramp_periods`]), at the approach speed: b is then
+    /// [`crate::control::limits::braking_velocity_after`] those periods. None when the row
+    /// cannot brake at all (a zero row) or no period is set.
     pub fn braking_bound(&self, kin: &Kinematics, row: &[f64], margin: f64) -> Option<f64> {
         if self.braking_period == 0.0 {
             return None;
         }
         let base = kin.nv() - kin.limits().len();
-        let a_pair = crate::control::limits::pair_acceleration(&row[base..], kin.limits());
+        let dt = self.braking_period;
+        let (a_pair, wait) =
+            crate::control::limits::pair_acceleration(&row[base..], kin.limits(), dt);
         (a_pair > 0.0 && a_pair.is_finite())
-            .then(|| -crate::control::limits::braking_velocity(margin, a_pair, self.braking_period))
+            .then(|| -crate::control::limits::braking_velocity_after(margin, a_pair, dt, wait))
     }
 
     /// The bodies.

@@ -128,6 +128,11 @@ impl Cycle {
         self.ctl.set_previous_command(v);
     }
 
+    /// Set the previous command and its last step (see [`Controller::set_previous_motion`]).
+    pub fn set_previous_motion(&mut self, v: &[f64], step: &[f64]) {
+        self.ctl.set_previous_motion(v, Some(step));
+    }
+
     /// Set the memory of the levels' damping (see [`Controller::set_damping_state`]).
     pub fn set_damping_state(&mut self, s: &super::DampingState) {
         self.ctl.set_damping_state(s);
@@ -242,7 +247,7 @@ impl Cycle {
         }
         if flags & CMD_HOLD == 0 {
             if self.use_measured {
-                self.ctl.set_previous_command(&self.measured);
+                self.ctl.set_previous_motion(&self.measured, None);
             }
             let f = self.ctl.step(&self.q, &mut self.qdot);
             if f.hold {

@@ -185,6 +185,8 @@ pub struct Controller {
     period: f64,
     /// The previous command (velocity columns): the hard limits' box is around it.
     prev: Vec<f64>,
+    /// The previous command minus the one before (velocity columns), for the jerk limits.
+    prev_step: Vec<f64>,
     /// The hard limits' box of the last step, per velocity column.
     box_lo: Vec<f64>,
     box_hi: Vec<f64>,
@@ -246,6 +248,7 @@ impl Controller {
             delay,
             q_pred: Vec::with_capacity(kin.nq()),
             prev: vec![0.0; nv],
+            prev_step: vec![0.0; nv],
             box_lo: vec![0.0; nv],
             box_hi: vec![0.0; nv],
             posture_gain,
@@ -530,13 +533,14 @@ impl Controller {
             }
             row[c] = 1.0;
             let l = self.kin.limits()[c - base];
-            let b = limits::joint_box(
+            let b = limits::joint_box_jerk(
                 q[qbase + c - base],
-                self.prev[c],
+                limits::Motion { v: self.prev[c], step: self.prev_step[c] },
                 l.lower,
                 l.upper,
                 l.velocity,
                 l.acceleration,
+                l.jerk,
                 self.period,
             );
             if b.status != limits::BoxStatus::Ok {
@@ -624,7 +628,7 @@ impl Controller {
             }
             command[c] = w;
         }
-        self.prev.copy_from_slice(command);
+        self.remember(command);
         flags.collision_unmet = self.collision_unmet(command);
         self.times.solve_ns = nanos(t3.elapsed());
         flags
@@ -653,10 +657,11 @@ impl Controller {
     }
 
     /// The command of a controlled stop (a category-2 stop's ramp): the previous command moved
-    /// towards zero by at most one period of each joint's acceleration limit, which is within
-    /// the hard limits from every state the daemon produced (see [`limits`]); zero once
-    /// stopped. Becomes the previous command. Returns true while not yet at zero. A floating
-    /// base's columns stop at once.
+    /// towards zero by at most one period of each joint's acceleration limit — where a joint
+    /// has a jerk limit, along the jerk-limited brake, its acceleration ramped down and back up
+    /// to zero with the velocity — which is within the hard limits from every state the
+    /// daemon produced (see [`limits`]); zero once stopped. Becomes the previous command.
+    /// Returns true while not yet at rest. A floating base's columns stop at once.
     pub fn brake(&mut self, command: &mut [f64]) -> bool {
         let nv = self.kin.nv();
         let base = nv - self.kin.limits().len();
@@ -664,11 +669,21 @@ impl Controller {
             command[c] = if c < base {
                 0.0
             } else {
-                limits::brake(self.prev[c], self.kin.limits()[c - base].acceleration, self.period)
+                let l = self.kin.limits()[c - base];
+                let m = limits::Motion { v: self.prev[c], step: self.prev_step[c] };
+                limits::brake_jerk(m, l.acceleration, l.jerk, self.period)
             };
         }
-        self.prev.copy_from_slice(&command[..nv]);
-        command[..nv].iter().any(|&v| v != 0.0)
+        self.remember(&command[..nv]);
+        command[..nv].iter().any(|&v| v != 0.0) || self.prev_step.iter().any(|&s| s != 0.0)
+    }
+
+    /// `command` becomes the previous command, its change the previous step.
+    fn remember(&mut self, command: &[f64]) {
+        for ((p, s), &v) in self.prev.iter_mut().zip(&mut self.prev_step).zip(command) {
+            *s = v - *p;
+            *p = v;
+        }
     }
 
     /// The controller's memory of each client level's damping (see [`DampingState`]).
@@ -693,15 +708,39 @@ impl Controller {
         &self.prev
     }
 
-    /// Set the previous command, e.g. to the measured velocity when a driver reports one, or
+    /// The previous command minus the one before (velocity columns): the last step, around
+    /// which the next step's jerk limits are built.
+    pub fn previous_step(&self) -> &[f64] {
+        &self.prev_step
+    }
+
+    /// Set the previous command with a zero last step (a motion at constant velocity), e.g.
     /// to zero when a robot at rest is taken over. Non-finite entries count as 0.
     ///
     /// # Panics
     /// If `v` does not have nv entries.
     pub fn set_previous_command(&mut self, v: &[f64]) {
+        self.set_previous_motion(v, None);
+        self.prev_step.fill(0.0);
+    }
+
+    /// Set the previous command to `v` and the last step to `step` (None: kept as it is),
+    /// e.g. to the measured velocity when a driver reports one (the step of the commands is
+    /// kept: the jerk limit is on the commands' acceleration), or to another controller's to
+    /// compare the two at one state. Non-finite entries count as 0.
+    ///
+    /// # Panics
+    /// If `v` or `step` do not have nv entries.
+    pub fn set_previous_motion(&mut self, v: &[f64], step: Option<&[f64]>) {
         assert_eq!(v.len(), self.prev.len(), "previous command length");
         for (p, &x) in self.prev.iter_mut().zip(v) {
             *p = if x.is_finite() { x } else { 0.0 };
+        }
+        if let Some(st) = step {
+            assert_eq!(st.len(), self.prev.len(), "previous step length");
+            for (p, &x) in self.prev_step.iter_mut().zip(st) {
+                *p = if x.is_finite() { x } else { 0.0 };
+            }
         }
     }
 

@@ -462,6 +462,121 @@ mod cycle {
         assert!(unmet >= 6 && met >= 2, "{unmet} of 12 runs could not meet the damper, {met} did");
     }
 
+    /// On a robot with jerk limits (builtin:arm7, Franka's), at 100 Hz to 1 kHz: random hand
+    /// targets (some out of reach), a sphere moving through the workspace, a stale-input stop
+    /// and resume, and a final controlled stop. Every command on the wire is within the
+    /// velocity, acceleration and jerk limits (1e-9 relative), its positions within the
+    /// position limits, and the stops come to rest.
+    #[test]
+    fn jerk_limited_commands_through_random_targets_obstacles_and_stops() {
+        let mut rng = SplitMix64::new(0x7E4C_0DE5_1A2B_3C4D);
+        let mut worst_jerk = 0.0f64;
+        for (run, rate) in [100.0, 250.0, 500.0, 1000.0, 1000.0, 1000.0].into_iter().enumerate() {
+            let mut robot =
+                crate::setup::load(&ConfigSource::parse("builtin:arm7")).expect("builtin");
+            robot.config.period_s = 1.0 / rate;
+            let model = setup::model(&robot).expect("collision model");
+            let (nq, nv) = (robot.kinematics.nq(), robot.kinematics.nv());
+            let ctl = Controller::new(&robot, model, 2, vec![0.0; nq], 1.0);
+            let mut c = Cycle::new(ctl, 2);
+            let dt = c.controller().period();
+            let limits: Vec<_> = c.controller().kinematics().limits().to_vec();
+            assert!(limits.iter().all(|l| l.jerk.is_finite()), "arm7 has jerk limits");
+            let tool = c.controller().kinematics().link_id("tool_link").expect("link");
+            let (mut v1, mut v2) = (vec![0.0; nv], vec![0.0; nv]);
+            let mut st = state(nq, 0, 0.0);
+            for (i, l) in limits.iter().enumerate() {
+                st.position[i] = rng.uniform(l.lower, l.upper) * 0.5;
+            }
+            let mut cmd = Command::zeroed();
+            let mut k = 0u64;
+            let mut check = |cmd: &Command, k: u64| {
+                for i in 0..nv {
+                    let (v, l) = (cmd.velocity[i], &limits[i]);
+                    assert!(v.abs() <= l.velocity * (1.0 + 1e-9), "run {run} joint {i}: {v}");
+                    let d = v - v1[i];
+                    assert!(
+                        d.abs() <= l.acceleration * dt * (1.0 + 1e-9),
+                        "run {run} step {k} joint {i}: {} rad/s²",
+                        d / dt
+                    );
+                    let d2 = d - (v1[i] - v2[i]);
+                    let r = d2.abs() / (l.jerk * dt * dt);
+                    worst_jerk = worst_jerk.max(r);
+                    assert!(r <= 1.0 + 1e-9, "run {run} step {k} joint {i}: {r} × the jerk limit");
+                    let p = cmd.position[i];
+                    assert!(l.lower <= p && p <= l.upper, "run {run} joint {i}: {p}");
+                }
+                v2.copy_from_slice(&v1);
+                v1.copy_from_slice(&cmd.velocity[..nv]);
+            };
+            let seconds = |s: f64| (s * rate) as usize;
+            let mut stale_left = 0usize;
+            for phase in 0..6 {
+                // A new target for the tool: mostly in reach, sometimes not.
+                let reach = if rng.uniform(0.0, 1.0) < 0.25 { 1.6 } else { 0.7 };
+                let target = Vector3::new(
+                    rng.uniform(-reach, reach),
+                    rng.uniform(-reach, reach),
+                    rng.uniform(0.1, reach + 0.2),
+                );
+                let task = Task {
+                    kind: TaskKind::Position {
+                        link: tool,
+                        point: Vector3::zeros(),
+                        mask: [true; 3],
+                    },
+                    target: Target::Position(target),
+                    gain: rng.uniform(2.0, 30.0),
+                    bounds: Bounds::Equality,
+                    weights: vec![],
+                    feed_forward: vec![],
+                };
+                let _ = c.replace_task(0, Some(ClientTask { level: 0, active: true, task }));
+                // A sphere crossing the workspace.
+                let from = Vector3::new(rng.uniform(-0.8, 0.8), rng.uniform(-0.8, 0.8), 0.5);
+                let vel = Vector3::new(rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0), 0.0);
+                if phase == 3 {
+                    stale_left = seconds(0.3);
+                }
+                for n in 0..seconds(0.8) {
+                    let t = n as f64 * dt;
+                    let mut set = ObstacleSet::empty();
+                    set.count = 1;
+                    set.obstacles[0] = sphere(1, 0.08, (from + vel * t).into(), vel.into(), 1.0);
+                    c.on_obstacles(&set, 0.0);
+                    if stale_left == 0 {
+                        st.sequence = k + 1;
+                        assert!(c.on_joint_state(&st, k));
+                    } else {
+                        stale_left -= 1;
+                    }
+                    assert!(c.step(k, 0.0, false, &mut cmd));
+                    check(&cmd, k);
+                    st.position[..nq].copy_from_slice(&cmd.position[..nq]);
+                    k += 1;
+                }
+            }
+            // The final stop: a ramp within the limits, then rest.
+            c.begin_stop();
+            let mut n = 0;
+            while !c.stopped() {
+                assert!(c.step(k, 0.0, false, &mut cmd));
+                check(&cmd, k);
+                k += 1;
+                n += 1;
+                assert!(n < seconds(5.0), "run {run}: no stop");
+            }
+            for _ in 0..3 {
+                assert!(c.step(k, 0.0, false, &mut cmd));
+                check(&cmd, k);
+                k += 1;
+            }
+        }
+        // The jerk limit was reached: the check checks something.
+        assert!(worst_jerk > 0.5, "largest jerk only {worst_jerk} of its limit");
+    }
+
     #[test]
     fn slot_replacement_hands_tasks_back_and_reports_them() {
         let (mut c, nq) = cycle(2);

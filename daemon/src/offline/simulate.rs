@@ -259,6 +259,8 @@ pub struct Trace {
     pub vmax: Vec<f64>,
     /// Acceleration limit of each joint \[rad/s² | m/s²\].
     pub amax: Vec<f64>,
+    /// Jerk limits of the controlled joints (+∞: none) \[rad/s³ | m/s³\].
+    pub jmax: Vec<f64>,
     /// Steps where the solver did not certify optimality.
     pub fallbacks: usize,
     /// `vtrue[c][k]`: the simulated drive's actual velocity of joint c during step k
@@ -372,6 +374,36 @@ impl Trace {
                 let r = (v[k] - prev).abs() / dt / a;
                 if r > worst.0 {
                     worst = (r, c, k);
+                }
+            }
+        }
+        worst
+    }
+
+    /// The largest second difference of the commands over the jerk limit, |Δ²q̇| / (j Δt²),
+    /// over the joints with a jerk limit and all steps, the first commands from rest included
+    /// (≤ 1 when every command is within the jerk limits; 0 without jerk limits); and its
+    /// joint and step.
+    pub fn max_jerk_ratio(&self) -> (f64, usize, usize) {
+        let off = self.qdot.len() - self.jmax.len();
+        let mut worst = (0.0, 0, 0);
+        let steps = self.t.len();
+        if steps < 2 {
+            return worst;
+        }
+        for (c, &j) in self.jmax.iter().enumerate() {
+            if !j.is_finite() {
+                continue;
+            }
+            let v = &self.qdot[off + c];
+            let at = |k: isize| if k < 0 { 0.0 } else { v[k as usize] };
+            for k in 0..steps {
+                let dt = if k == 0 { self.t[1] - self.t[0] } else { self.t[k] - self.t[k - 1] };
+                let k = k as isize;
+                let d2 = at(k) - 2.0 * at(k - 1) + at(k - 2);
+                let r = d2.abs() / (dt * dt) / j;
+                if r > worst.0 {
+                    worst = (r, c, k as usize);
                 }
             }
         }
@@ -800,6 +832,7 @@ fn run_one(
         flags: Vec::with_capacity(steps),
         vmax: kin.limits().iter().map(|l| l.velocity).collect(),
         amax: kin.limits().iter().map(|l| l.acceleration).collect(),
+        jmax: kin.limits().iter().map(|l| l.jerk).collect(),
         fallbacks: 0,
         vtrue: vec![Vec::with_capacity(steps); nq],
         drive: sc.drive,
@@ -821,6 +854,7 @@ fn run_one(
     });
     let mut shadow_cmd = Command::zeroed();
     let mut prev_cmd = vec![0.0; kin.nv()];
+    let mut prev_step = vec![0.0; kin.nv()];
     let points: Vec<Option<(LinkId, nalgebra::Vector3<f64>)>> = specs
         .iter()
         .map(|s| {
@@ -927,10 +961,11 @@ fn run_one(
         // command and damping memory (the lower task's past is part of the state, as the
         // positions are; see `control::DampingState`).
         prev_cmd.copy_from_slice(cycle.controller().previous_command());
+        prev_step.copy_from_slice(cycle.controller().previous_step());
         let damping = cycle.controller().damping_state();
         cycle.step(k as u64, t, false, &mut cmd);
         if let Some(sh) = shadow_cycle.as_mut() {
-            sh.set_previous_command(&prev_cmd);
+            sh.set_previous_motion(&prev_cmd, &prev_step);
             sh.set_damping_state(&damping);
             sh.step(k as u64, t, false, &mut shadow_cmd);
             let kk = cycle.controller().kinematics();
@@ -1025,7 +1060,8 @@ fn run_one(
 ///   acceleration a = ‖r‖² min_c a_max,c/|r_c| (the braking bound of
 ///   [`crate::collision::CollisionModel::braking_bound`]; by the symmetry of braking and
 ///   speeding up, the gap closes by D(v + u₀) = Δt Σ_k max(v + u₀ − k·aΔt, 0) before the body
-///   moves away as fast as the obstacle comes, one period of reaction included).
+///   moves away as fast as the obstacle comes, one period of reaction included; with jerk
+///   limits, after the longest acceleration ramp of its joints).
 fn escape_speed(
     kin: &Kinematics,
     link: LinkId,
@@ -1040,12 +1076,13 @@ fn escape_speed(
     let base = nv - kin.limits().len();
     let by_velocity: f64 =
         row[base..].iter().zip(kin.limits()).map(|(r, l)| r.abs() * l.velocity).sum();
-    let a = crate::control::limits::pair_acceleration(&row[base..], kin.limits());
+    let (a, wait) = crate::control::limits::pair_acceleration(&row[base..], kin.limits(), dt);
     if !(a > 0.0 && a.is_finite()) {
         return 0.0;
     }
     let u0: f64 = row.iter().zip(qdot).map(|(r, v)| r * v).sum::<f64>().max(0.0);
-    by_velocity.min(crate::control::limits::braking_velocity(margin, a, dt) - u0).max(0.0)
+    let b = crate::control::limits::braking_velocity_after(margin, a, dt, wait);
+    by_velocity.min(b - u0).max(0.0)
 }
 
 /// Run every variant of a scenario.
@@ -1196,7 +1233,7 @@ pub fn summary(o: &Outcome) -> String {
         let (m, i) = r.min_margin();
         let _ = writeln!(
             s,
-            "  {:<18} min d − d_s {:+.4} m ({}), crossings of d_s {}, velocity reversals {}, solver fallbacks {}, dampers unmet {} steps, max |q̈|/a_max {:.3}, tracking RMS ≤ {:.1} % of v_max{}",
+            "  {:<18} min d − d_s {:+.4} m ({}), crossings of d_s {}, velocity reversals {}, solver fallbacks {}, dampers unmet {} steps, max |q̈|/a_max {:.3}{}, tracking RMS ≤ {:.1} % of v_max{}",
             if r.label.is_empty() { "run" } else { &r.label },
             m,
             r.items.get(i).map_or("-", |it| it.name.as_str()),
@@ -1205,6 +1242,11 @@ pub fn summary(o: &Outcome) -> String {
             r.fallbacks,
             r.unmet_steps(),
             r.max_acceleration_ratio().0,
+            if r.jmax.iter().any(|j| j.is_finite()) {
+                format!(", max |q⃛|/j_max {:.3}", r.max_jerk_ratio().0)
+            } else {
+                String::new()
+            },
             100.0 * r.max_tracking_rms_ratio().0,
             r.escape_speed().map_or(String::new(), |(v, i)| format!(
                 ", escape speed {v:.3} m/s ({}, where it came within reach)",
