@@ -12,6 +12,11 @@ mkdir -p "$docs"
 : > "$docs/summary.txt"
 for f in config/scenarios/*.toml; do
   name=$(basename "$f" .toml)
+  # The Panda example runs on ../shared's Panda (config/examples/panda.toml): skip without it.
+  if [[ $name == *panda* && ! -d ../shared/robots/erd/robots/panda_description ]]; then
+    echo "SKIPPED $f: ../shared/robots/erd (the Panda) is absent" >&2
+    continue
+  fi
   target/release/hikd simulate "$f" --out "$out/$name" | tee -a "$docs/summary.txt"
 done
 cp "$out/1-moving-arm-static-obstacle/run0-distance.svg" "$docs/1-distance.svg"
