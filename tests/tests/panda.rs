@@ -98,7 +98,9 @@ fn reached(r: &Trace, a: &str, b: &str) -> bool {
 
 #[test]
 fn panda_scenario_keeps_franka_limits_and_safety_and_reaches_its_target() {
-    let Some(shared) = panda_or_skip("panda_scenario_keeps_franka_limits") else {
+    let Some(shared) =
+        panda_or_skip("panda_scenario_keeps_franka_limits_and_safety_and_reaches_its_target")
+    else {
         return;
     };
     let limits = datasheet(&shared);
