@@ -1,6 +1,6 @@
 """Python client of the hik daemon, over iceoryx2's own Python bindings.
 
-Mirrors of the daemon's ``#[repr(C)]`` messages (protocol v2, ``hik_shm_types``) as
+Mirrors of the daemon's ``#[repr(C)]`` messages (protocol v4, ``hik_shm_types``) as
 ``ctypes.Structure`` classes with the same type names, and a small :class:`Connection` that
 pushes, updates, pops and lists tasks, publishes joint state and obstacles, and reads commands
 and status. For tools and slow clients; the 1 kHz path belongs to Rust (NOTES.md 7.4b).
@@ -175,6 +175,46 @@ def position_task(frame, position, point=(0.0, 0.0, 0.0), gain=1.0, level=0):
     return s
 
 
+def posture_task(joints, values, gain=1.0, level=0):
+    """Joints (indices in the configuration's joint order, at most 6) to positions [rad | m]."""
+    if len(joints) > MAX_TASK_ROWS or len(values) != len(joints):
+        raise ValueError(f"a posture task takes 1 to {MAX_TASK_ROWS} joints and one value each")
+    s = TaskSpec()
+    s.kind, s.level, s.gain, s.active = KIND_POSTURE, level, gain, 1
+    s.joint_count = len(joints)
+    s.joints[: len(joints)] = list(joints)
+    s.values[: len(values)] = list(values)
+    s.orientation[:] = [0.0, 0.0, 0.0, 1.0]
+    s.weights[:] = [1.0] * MAX_TASK_ROWS
+    return s
+
+
+class Pending:
+    """A task request on its way (:meth:`Connection.send`): :meth:`poll` gives the response
+    once it is there, without waiting (for loops that must not block, e.g. a robot driver)."""
+
+    def __init__(self, pending):
+        self._pending = pending
+        self.response = None
+
+    def poll(self):
+        """The response (a TaskResponse, any code) if it has arrived, else None."""
+        if self.response is None and self._pending is not None:
+            r = self._pending.receive()
+            if r is not None:
+                self.response = TaskResponse.from_buffer_copy(r.payload().contents)
+                r.delete()
+                self._pending.delete()
+                self._pending = None
+        return self.response
+
+    def cancel(self):
+        """Stop waiting for the response."""
+        if self._pending is not None:
+            self._pending.delete()
+            self._pending = None
+
+
 class Connection:
     """A connection to one daemon (``prefix``/``robot``); ``owner`` owns the tasks it pushes.
 
@@ -220,6 +260,24 @@ class Connection:
             return svc.client_builder().create()
         return self._port("tasks", make)
 
+    def send(self, req):
+        """Send a task request and return at once; the answer comes through the returned
+        :class:`Pending`'s ``poll()``."""
+        return Pending(self._tasks().send_copy(req))
+
+    def push_request(self, spec):
+        """The request :meth:`push` sends (for :meth:`send`)."""
+        req = TaskRequest(op=OP_PUSH, owner=self.owner)
+        req.spec = spec
+        return req
+
+    def set_target_request(self, task, position, orientation=(0.0, 0.0, 0.0, 1.0)):
+        """The request :meth:`set_target` sends (for :meth:`send`)."""
+        req = TaskRequest(op=OP_UPDATE, owner=self.owner, task=task, update=UPDATE_TARGET)
+        req.spec.position[:] = list(position)
+        req.spec.orientation[:] = list(orientation)
+        return req
+
     def request(self, req, timeout=None):
         """Send a task request; the response (any code). Waits up to ``timeout`` seconds
         (default: the connection's)."""
@@ -244,16 +302,11 @@ class Connection:
 
     def push(self, spec):
         """Push a task; its id."""
-        req = TaskRequest(op=OP_PUSH, owner=self.owner)
-        req.spec = spec
-        return self._checked(req).task
+        return self._checked(self.push_request(spec)).task
 
     def set_target(self, task, position, orientation=(0.0, 0.0, 0.0, 1.0)):
         """Stream a new target to an own task."""
-        req = TaskRequest(op=OP_UPDATE, owner=self.owner, task=task, update=UPDATE_TARGET)
-        req.spec.position[:] = list(position)
-        req.spec.orientation[:] = list(orientation)
-        self._checked(req)
+        self._checked(self.set_target_request(task, position, orientation))
 
     def pop(self, task):
         """Remove an own task."""
@@ -276,29 +329,45 @@ class Connection:
             return svc.subscriber_builder().create()
         return self._port(("sub", channel), make)
 
-    def publish_joint_state(self, positions, sequence):
-        """Publish a joint state (positions in the configuration's joint order)."""
-        s = JointState(sequence=sequence, dof=len(positions))
+    def publish_joint_state(self, positions, sequence, velocity=None, stamp_ns=0):
+        """Publish a joint state (positions in the configuration's joint order). With
+        ``velocity`` (same order) the state carries it as measured (STATE_VELOCITY_MEASURED):
+        the daemon then bounds the next command's acceleration around it instead of around its
+        previous command."""
+        s = JointState(sequence=sequence, dof=len(positions), stamp_ns=stamp_ns)
         s.position[: len(positions)] = list(positions)
+        if velocity is not None:
+            if len(velocity) != len(positions):
+                raise ValueError("velocity and positions differ in length")
+            s.velocity[: len(velocity)] = list(velocity)
+            s.flags |= STATE_VELOCITY_MEASURED
         self._publisher("joint_state", JointState).send_copy(s)
 
-    def publish_obstacle(self, obstacle_id, position, radius, ttl=1.0):
-        """Publish one sphere obstacle (world position [m], radius [m], time to live [s])."""
+    def publish_obstacle(self, obstacle_id, position, radius, ttl=1.0, velocity=(0.0, 0.0, 0.0)):
+        """Publish one sphere obstacle (world position [m], radius [m], time to live [s],
+        world linear velocity [m/s])."""
         o = ObstacleSet(count=1)
         o.obstacles[0].id, o.obstacles[0].shape, o.obstacles[0].ttl_s = obstacle_id, SHAPE_SPHERE, ttl
         o.obstacles[0].size[0] = radius
         o.obstacles[0].position[:] = list(position)
         o.obstacles[0].orientation[:] = [0.0, 0.0, 0.0, 1.0]
+        o.obstacles[0].linear_velocity[:] = list(velocity)
         self._publisher("obstacles", ObstacleSet).send_copy(o)
 
     def command(self):
         """The newest command since the last call, or None."""
-        last = None
+        c = self.commands()
+        return c[-1] if c else None
+
+    def commands(self):
+        """Every command received since the last call, oldest first (as many as the
+        subscriber's buffer kept)."""
+        out = []
         sub = self._subscriber("command", Command)
         while (s := sub.receive()) is not None:
-            last = Command.from_buffer_copy(s.payload().contents)
+            out.append(Command.from_buffer_copy(s.payload().contents))
             s.delete()
-        return last
+        return out
 
     def status(self, timeout=2.0):
         """The newest status (waits up to ``timeout`` seconds for one)."""
