@@ -164,6 +164,8 @@ class Run:
         self.dadr = np.array([m.joint(n).dofadr[0] for n in ctl])
         self.vmax = np.array([robot.limits[n]["velocity"] for n in ctl])
         self.effort = np.array([robot.limits[n]["effort"] for n in ctl])
+        self.lower = np.array([robot.limits[n]["lower"] for n in ctl])
+        self.upper = np.array([robot.limits[n]["upper"] for n in ctl])
         for n, v in sc["initial"].items():
             self.data.qpos[m.joint(n).qposadr[0]] = v
         mujoco.mj_forward(m, self.data)
@@ -304,7 +306,20 @@ class Run:
                 for o in obstacles:
                     p, _ = self.obstacle_at(o, t)
                     d.mocap_pos[self.mocap[o["id"]]] = p
-                mujoco.mj_step(m, d)
+                if args.kinematic is None:
+                    mujoco.mj_step(m, d)
+                else:
+                    # The diagnostic robot without dynamics: each joint's velocity follows the
+                    # command as a first-order lag (time constant --kinematic; 0: at once),
+                    # positions integrate it inside the limits; MuJoCo only measures.
+                    lag = 1.0 if args.kinematic <= 0.0 else 1.0 - math.exp(-DT / args.kinematic)
+                    qd = d.qvel[self.dadr] + lag * (u - d.qvel[self.dadr])
+                    q = np.clip(d.qpos[self.qadr] + DT * qd, self.lower, self.upper)
+                    d.qvel[self.dadr] = qd
+                    d.qpos[self.qadr] = q
+                    d.ctrl[:] = u
+                    mujoco.mj_forward(m, d)
+                    d.time += DT
                 # Records of this step (the state after it).
                 rec["t"][step] = t + DT
                 rec["q"][step] = d.qpos[self.qadr]
@@ -359,6 +374,8 @@ class Run:
         # Per joint, the steps at its limit (for the diagnosis).
         tau = np.abs(rec["tau"][:n][on])
         sat_joint = np.mean(tau >= (1.0 - 1e-6) * self.effort, axis=0) if len(tau) else np.zeros(len(ctl))
+        peak = tau.max(axis=0) / self.effort if len(tau) else np.zeros(len(ctl))
+        pk = int(np.argmax(peak))
         # Commands: flips on consecutive cycles and swings within a window.
         cyc = np.array([c[1] for c in self.commands], dtype=np.int64)
         vel = np.array([c[4] for c in self.commands]) if self.commands else np.zeros((0, len(ctl)))
@@ -430,6 +447,7 @@ class Run:
             overrun_commands=int(np.sum(flags & hik.CMD_OVERRUN != 0)),
             saturated_fraction=float(np.mean(sat)) if len(sat) else 0.0,
             saturated_by_joint={ctl[j]: float(sat_joint[j]) for j in range(len(ctl)) if sat_joint[j] > 0},
+            peak_torque_ratio=float(peak[pk]), peak_torque_joint=ctl[pk],
             rms_tracking_max=float(rms[worst]), rms_tracking_joint=ctl[worst],
             rms_tracking={ctl[j]: float(rms[j]) for j in range(len(ctl))},
             max_tracking_error=float(np.max(np.abs(err) / self.vmax)) if len(err) else 0.0,
@@ -482,6 +500,8 @@ def main():
     ap = argparse.ArgumentParser(description="MuJoCo physics check of a live hikd (issue 15)")
     ap.add_argument("--prefix", default="hik")
     ap.add_argument("--robot", default="reem-like", help="robot name in the service names")
+    ap.add_argument("--model", default="reem-like",
+                    help="the robot to model: config/robots/MODEL.toml and its URDF")
     ap.add_argument("--scenario", action="append", help="a run's name or its prefix (a, b, c, d)")
     ap.add_argument("--obstacle-speeds", default="0.1,0.3,0.5", help="m/s, comma-separated")
     ap.add_argument("--bandwidth-hz", type=float, default=16.0, help="velocity loop bandwidth")
@@ -494,11 +514,15 @@ def main():
     ap.add_argument("--priority", type=int, default=0,
                     help="run the loop under SCHED_FIFO at this priority (0: do not), as a robot "
                          "driver runs; refused without the privilege, then it runs as it is")
+    ap.add_argument("--kinematic", type=float, metavar="TAU",
+                    help="diagnosis: replace the dynamics by a kinematic robot whose joint "
+                         "velocities follow the command with time constant TAU [s] (0: ideal); "
+                         "MuJoCo still measures distances and contacts")
     ap.add_argument("--json", help="write every figure here")
     ap.add_argument("--csv", help="a directory for one CSV per run (every step)")
     ap.add_argument("--print-model", action="store_true", help="print the MJCF and exit")
     args = ap.parse_args()
-    robot = Robot(args.robot if os.path.exists(os.path.join(HERE, "..", "config", "robots", f"{args.robot}.toml")) else "reem-like")
+    robot = Robot(args.model)
     if args.print_model:
         print(build(robot, bandwidth_hz=args.bandwidth_hz,
                     gravity_compensation=not args.no_gravity_compensation,
@@ -540,7 +564,8 @@ def main():
                    for k in ("overruns", "skipped_periods", "solver_fallbacks", "collision_unmet")})
             results.append(fig)
             p = fig["pass"]
-            print(f"{fig['name']:28s} torque {100 * fig['saturated_fraction']:5.2f} %  "
+            print(f"{fig['name']:28s} torque {100 * fig['saturated_fraction']:5.2f} % "
+                  f"(peak {100 * fig['peak_torque_ratio']:3.0f} %)  "
                   f"rms {100 * fig['rms_tracking_max']:5.1f} % ({fig['rms_tracking_joint']})  "
                   f"flips {fig['flip_runs']}/{fig['oscillations']} (swings {fig['max_swings_in_window']})  "
                   f"min d {1e3 * fig['min_distance']:6.1f} mm ({fig['min_distance_pair']})  "
@@ -558,10 +583,17 @@ def main():
         robot=args.robot, rate_hz=rate, bandwidth_hz=args.bandwidth_hz,
         gravity_compensation=not args.no_gravity_compensation, gain_inertia=args.gain_inertia,
         measured_velocity=args.measured_velocity, mujoco=mujoco.__version__, driver=realtime,
+        kinematic=args.kinematic,
         gains=dict(r.gains), inertia=dict(r.inertia),
         criteria=dict(max_saturated_fraction=MAX_SATURATED_FRACTION, max_rms_tracking=MAX_RMS_TRACKING,
                       flip_fraction=FLIP_FRACTION, flip_run=FLIP_RUN, swing_window_s=SWING_WINDOW_S,
                       distance_tolerance=DISTANCE_TOLERANCE),
+        model=dict(
+            capsules=[dict(name=c["name"], link=c["link"], a=list(c["a"]), b=list(c["b"]),
+                           radius=c["radius"]) for c in robot.capsules],
+            self_pairs=sum(1 for nm in r.pair_names if "obstacle" not in nm),
+            safety_distance=robot.safety_distance, excluded_link_pairs=len(robot.excluded),
+        ),
         runs=results,
     )
     if args.json:

@@ -151,7 +151,6 @@ class Robot:
 
         def body(link, pos, quat, depth, joint=None):
             ind = "  " * depth
-            el = self.links[link]
             gc = ' gravcomp="1"' if gravity_compensation else ""
             out.append(f'{ind}<body name="{link}" pos="{_fmt(pos)}" quat="{_fmt(quat)}"{gc}>')
             if joint is not None:
