@@ -97,9 +97,12 @@ fn vec3(s: &str) -> Vec<f64> {
         .collect()
 }
 
-/// What `hikd check-config` prints of the capsules (name, link, a, b, radius), the number of
-/// self-collision pairs with rows and d_s.
-fn hikd_collision_model(config: &std::path::Path) -> (Vec<(String, String, Vec<f64>)>, u64, f64) {
+/// A capsule: name, link, and a, b, radius as seven numbers.
+type Capsule = (String, String, Vec<f64>);
+
+/// What `hikd check-config` prints of the capsules, the number of self-collision pairs with
+/// rows and d_s.
+fn hikd_collision_model(config: &std::path::Path) -> (Vec<Capsule>, u64, f64) {
     let out = hik_tests::run_hikd([std::ffi::OsStr::new("check-config"), config.as_os_str()]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let text = String::from_utf8_lossy(&out.stdout).into_owned();
@@ -178,7 +181,7 @@ fn a_robot_with_inertia_and_torque_limits_follows_the_commands_and_keeps_d_s() {
     // The model is the robot hikd controls: the same capsules, pairs and d_s.
     let (capsules, pairs, ds) = hikd_collision_model(&cfg);
     let model = &out["model"];
-    let mine: Vec<(String, String, Vec<f64>)> = model["capsules"]
+    let mine: Vec<Capsule> = model["capsules"]
         .as_array()
         .unwrap()
         .iter()
