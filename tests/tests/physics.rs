@@ -36,13 +36,11 @@ const DISTANCE_TOLERANCE_M: f64 = 0.001;
 
 /// The interpreter with mujoco, numpy and iceoryx2 0.9.3, or None (said as SKIPPED).
 fn mujoco_python() -> Option<PathBuf> {
-    if let Some(p) = std::env::var_os("HIK_PYTHON_MUJOCO") {
-        return Some(PathBuf::from(p));
-    }
     let root = hik_tests::repo_root();
     let venv = root.join("target/python-venv-mujoco");
-    let python = venv.join("bin/python");
-    if !python.exists() {
+    let given = std::env::var_os("HIK_PYTHON_MUJOCO").map(PathBuf::from);
+    let python = given.clone().unwrap_or_else(|| venv.join("bin/python"));
+    if given.is_none() && !python.exists() {
         let tmp = root.join(format!("target/python-venv-mujoco.{}", std::process::id()));
         let made = Command::new("python3").args(["-m", "venv"]).arg(&tmp).status();
         if !made.is_ok_and(|s| s.success()) {
@@ -69,7 +67,8 @@ fn mujoco_python() -> Option<PathBuf> {
         .status()
         .is_ok_and(|s| s.success());
     if !ok {
-        hik_tests::skip("physics", "the venv's python cannot import mujoco, numpy, iceoryx2");
+        let why = format!("{} cannot import mujoco, numpy, iceoryx2", python.display());
+        hik_tests::skip("physics", &why);
         return None;
     }
     Some(python)
