@@ -5,8 +5,14 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo build --release -q -p hik-daemon --bin hikd
-out=$(mktemp -d)
-trap 'rm -rf "$out"' EXIT
+# HIK_SCENARIO_OUT=DIR keeps every run's CSVs and plots there (for tables of figures).
+if [[ -n ${HIK_SCENARIO_OUT:-} ]]; then
+  out=$HIK_SCENARIO_OUT
+  mkdir -p "$out"
+else
+  out=$(mktemp -d)
+  trap 'rm -rf "$out"' EXIT
+fi
 docs=docs/scenarios
 mkdir -p "$docs"
 : > "$docs/summary.txt"

@@ -7,7 +7,8 @@
 //! (0.1, 0.3, 0.5 m/s), both hands driven to one point on one level. Each run must meet the
 //! criteria of issue 15: drives at their torque limit in at most 1 % of the steps, RMS velocity
 //! tracking error at most 10 % of each joint's velocity limit, no sign-flipping command, the
-//! smallest distance in MuJoCo's geometry at least d_s − 1 mm, no MuJoCo contact; and it must
+//! smallest distance in MuJoCo's geometry at least d_s − 1 mm, no MuJoCo contact, no position
+//! limit overshot by more than 0.5 mrad; and it must
 //! have done what it is for (the hand at its target, the pair within d_i).
 //!
 //! The daemon is told its drives' time constant, τ = 1/(2π · 16 Hz)
@@ -25,6 +26,9 @@ use std::path::PathBuf;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
+/// The largest overshoot of a position limit \[rad\]: 0.5 mrad (measured 0.06–0.14 mrad with
+/// the lag in the braking bound, 0.6–2.1 mrad without).
+const MAX_LIMIT_OVERSHOOT_RAD: f64 = 5e-4;
 /// The drives' velocity-loop bandwidth the check models [Hz].
 const BANDWIDTH_HZ: f64 = 16.0;
 /// Issue 15, "Done when": drives at their torque limit in at most this fraction of the steps.
@@ -245,6 +249,16 @@ fn a_robot_with_inertia_and_torque_limits_follows_the_commands_and_keeps_d_s() {
             ),
         );
         check(u("contact_steps") == 0, format!("MuJoCo contacts: {}", r["contacts"]));
+        // The position limits' braking bound allows for the drives' lag (τ/Δt periods at the
+        // joint's speed): a first-order model of a robot with inertia, so a residue remains.
+        check(
+            f("limit_overshoot_rad") <= MAX_LIMIT_OVERSHOOT_RAD,
+            format!(
+                "{} overshoots its position limit by {:.3} mrad",
+                r["limit_overshoot_joint"],
+                1e3 * f("limit_overshoot_rad")
+            ),
+        );
         check(
             r["exercised"]["ok"].as_bool() == Some(true)
                 && r["refused"].as_array().is_some_and(|v| v.is_empty()),

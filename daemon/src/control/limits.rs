@@ -217,6 +217,25 @@ pub fn joint_box(
     accel: f64,
     dt: f64,
 ) -> JointBox {
+    joint_box_lagged(q, prev, lower, upper, vmax, accel, dt, 0.0)
+}
+
+/// [`joint_box`] for a drive that trails its commands: after a command changes, the joint
+/// still travels `wait` periods at its velocity before braking takes hold (a first-order
+/// velocity loop of time constant τ trails by τ·q̇: `wait` = τ/Δt). The braking bound is then
+/// [`braking_velocity_after`] `wait` periods, which keeps the never-empty argument of the
+/// module docs: from a viable u, room − uΔt ≥ wait·Δt·(u − aΔt) + D(u − aΔt).
+#[allow(clippy::too_many_arguments)]
+pub fn joint_box_lagged(
+    q: f64,
+    prev: f64,
+    lower: f64,
+    upper: f64,
+    vmax: f64,
+    accel: f64,
+    dt: f64,
+    wait: f64,
+) -> JointBox {
     let step = accel * dt;
     let mut status = BoxStatus::Ok;
     let (mut lo, mut hi) = ((prev - step).max(-vmax), (prev + step).min(vmax));
@@ -231,11 +250,11 @@ pub fn joint_box(
     // state with μ to spare for the rounding of positions and rooms; the generous bound only
     // decides whether the state is viable at all, so that rounding never empties the box.
     let mu = 1e-11 * (1.0 + q.abs() + lower.abs().min(upper.abs()));
-    let plo = -braking_velocity(q - lower - mu, accel, dt);
-    let phi = braking_velocity(upper - q - mu, accel, dt);
+    let plo = -braking_velocity_after(q - lower - mu, accel, dt, wait);
+    let phi = braking_velocity_after(upper - q - mu, accel, dt, wait);
     let position_binds = phi < hi || plo > lo;
-    let plo_g = -braking_velocity(q - lower, accel, dt);
-    let phi_g = braking_velocity(upper - q, accel, dt);
+    let plo_g = -braking_velocity_after(q - lower, accel, dt, wait);
+    let phi_g = braking_velocity_after(upper - q, accel, dt, wait);
     if lo > phi_g || hi < plo_g {
         // Not viable: the hardest allowed brake towards the viable side.
         let v = if lo > phi_g { lo } else { hi };
@@ -265,7 +284,7 @@ pub fn brake(prev: f64, accel: f64, dt: f64) -> f64 {
 
 /// Acceleration steps a jerk-limited joint may take to reach its acceleration limit, at
 /// most: above it, the acceleration used is lowered to `MAX_RAMP` jerk steps per period
-/// ([`effective_step`]), which bounds the work of [`travel`] per joint and step.
+/// ([`effective_step`]), which bounds the work of summing the brake's trajectory per joint and step.
 pub const MAX_RAMP: f64 = 64.0;
 
 /// The largest velocity change per period \[rad/s | m/s\] the box allows, `aΔt`, lowered to
@@ -337,17 +356,28 @@ impl Steps {
     /// velocities of the brake's trajectory from `m` (v₀ = m.v, then the brake's commands to
     /// rest) \[rad/s · periods\]: the joint's excursion below and above its position, over Δt.
     /// Non-finite input: (−∞, +∞).
+    #[cfg(test)]
     fn travel(&self, m: Motion) -> (f64, f64) {
+        let (lo, hi, _, _) = self.travel_and_speeds(m);
+        (lo, hi)
+    }
+
+    /// The excursions of `travel` and the lowest and highest velocity along the trajectory.
+    fn travel_and_speeds(&self, m: Motion) -> (f64, f64, f64, f64) {
         if !(m.v.is_finite() && m.step.is_finite()) {
-            return (f64::NEG_INFINITY, f64::INFINITY);
+            let inf = f64::INFINITY;
+            return (-inf, inf, -inf, inf);
         }
         if self.rest(m.v, m.step) < 0.0 {
-            let (lo, hi) = self.travel(Motion { v: -m.v, step: -m.step });
-            return (-hi, -lo);
+            let (lo, hi, vlo, vhi) = self.travel_and_speeds(Motion { v: -m.v, step: -m.step });
+            return (-hi, -lo, -vhi, -vlo);
         }
         let (mut v, mut s) = (m.v, m.step);
         let mut sum = v;
         let (mut lo, mut hi) = (sum.min(0.0), sum.max(0.0));
+        // The velocity rises only while the step is positive, on the first ramp; it is lowest
+        // at the start or at rest.
+        let (vlo, mut vhi) = (v.min(0.0), v.max(0.0));
         // Lowering the step towards −a (at most 2a/j + 1 periods, see `MAX_RAMP`): until the
         // step σ₀ that lands at zero is above the next one.
         let mut guard = 0;
@@ -372,6 +402,7 @@ impl Steps {
             }
             s = c;
             v += s;
+            vhi = vhi.max(v);
             sum += v;
             (lo, hi) = (lo.min(sum), hi.max(sum));
             guard += 1;
@@ -394,7 +425,7 @@ impl Steps {
                 break;
             }
         }
-        (lo, hi)
+        (lo, hi, vlo, vhi)
     }
 }
 
@@ -404,6 +435,11 @@ impl Steps {
 /// [v + s − jΔt², v + s + jΔt²] (the velocity change per period moves by at most jΔt²), the
 /// velocity viability |E| ≤ v_max (the joint can still ramp its acceleration to zero within
 /// its velocity limit) and the position viability of the jerk-limited brake (module docs).
+///
+/// `wait` periods of a trailing drive (see [`joint_box_lagged`]) add `wait` periods at the
+/// trajectory's fastest velocity towards each limit to its excursion there: the fastest
+/// velocity of a tail is at most the whole trajectory's, so the argument of the module docs
+/// still holds.
 #[allow(clippy::too_many_arguments)]
 pub fn joint_box_jerk(
     q: f64,
@@ -414,14 +450,16 @@ pub fn joint_box_jerk(
     accel: f64,
     jerk: f64,
     dt: f64,
+    wait: f64,
 ) -> JointBox {
     let j = jerk * dt * dt;
     let a = effective_step(accel, jerk, dt);
     if !(j < 2.0 * a) {
         // The jerk limit never binds: any step in [−aΔt, aΔt] is within one jerk step of any
         // other, and P(x) = 0 for x ≤ aΔt.
-        return joint_box(q, m.v, lower, upper, vmax, a / dt, dt);
+        return joint_box_lagged(q, m.v, lower, upper, vmax, a / dt, dt, wait);
     }
+    let wait = if wait.is_finite() { wait.max(0.0) } else { 0.0 };
     let k = Steps { vmax, a, j };
     let v = m.v;
     let mut status = BoxStatus::Ok;
@@ -456,7 +494,10 @@ pub fn joint_box_jerk(
     // Position: the brake's excursion from the next command on, against the room with a
     // margin μ kept back (strict) and without it (generous), as in `joint_box`.
     let mu = 1e-11 * (1.0 + q.abs() + lower.abs().min(upper.abs()));
-    let exc = |s: f64| k.travel(Motion { v: v + s, step: s });
+    let exc = |s: f64| {
+        let (l, h, vl, vh) = k.travel_and_speeds(Motion { v: v + s, step: s });
+        (l + wait * vl, h + wait * vh)
+    };
     let fits = |s: f64, margin: f64| {
         let (l, h) = exc(s);
         (q + l * dt >= lower + margin, q + h * dt <= upper - margin)
@@ -538,6 +579,14 @@ mod tests {
             // Any faster start overshoots.
             let faster = v + 1e-9 * accel.max(1.0);
             assert!(travel(faster, accel, dt) > room, "b({room}) = {v} is not the largest");
+            // Waiting w periods first: w·vΔt + D(v), the same way.
+            let w = if uniform() < 0.5 { (10.0 * uniform()).floor() } else { 10.0 * uniform() };
+            let v = braking_velocity_after(room, accel, dt, w);
+            let d = w * v * dt + travel(v, accel, dt);
+            assert!(d <= room * (1.0 + 1e-12) + 1e-15, "wait {w}: {d} > {room}");
+            let faster = v + 1e-9 * accel.max(1.0);
+            let d = w * faster * dt + travel(faster, accel, dt);
+            assert!(d > room, "wait {w}: b({room}) = {v} is not the largest");
         }
         assert_eq!(braking_velocity(0.0, 10.0, 1e-3), 0.0);
         assert_eq!(braking_velocity(-1.0, 10.0, 1e-3), 0.0);
@@ -557,10 +606,11 @@ mod tests {
             let upper = lower + 1e-3 + 3.0 * uniform().powi(2);
             let vmax = 0.05 + 3.0 * uniform();
             let accel = 0.2 + 50.0 * uniform().powi(2);
+            let wait = if uniform() < 0.5 { 0.0 } else { 10.0 * uniform() };
             let mut q = lower + (upper - lower) * uniform();
             let mut prev = 0.0;
             for _ in 0..400 {
-                let b = joint_box(q, prev, lower, upper, vmax, accel, dt);
+                let b = joint_box_lagged(q, prev, lower, upper, vmax, accel, dt, wait);
                 assert_eq!(
                     b.status,
                     BoxStatus::Ok,
@@ -709,10 +759,12 @@ mod tests {
         let mut bound = 0usize;
         for case in 0..2_000 {
             let (dt, lower, upper, vmax, accel, jerk) = jerk_joint(&mut uniform);
+            // Half the joints on a trailing drive (up to 10 periods).
+            let wait = if uniform() < 0.5 { 0.0 } else { 10.0 * uniform() };
             let mut q = lower + (upper - lower) * uniform();
             let mut m = Motion::default();
             for k in 0..400 {
-                let b = joint_box_jerk(q, m, lower, upper, vmax, accel, jerk, dt);
+                let b = joint_box_jerk(q, m, lower, upper, vmax, accel, jerk, dt, wait);
                 assert_eq!(
                     b.status,
                     BoxStatus::Ok,
@@ -759,18 +811,20 @@ mod tests {
         let mut uniform = move || rng.uniform(0.0, 1.0);
         for case in 0..500 {
             let (dt, lower, upper, vmax, accel, jerk) = jerk_joint(&mut uniform);
+            // Half the joints on a trailing drive (up to 10 periods).
+            let wait = if uniform() < 0.5 { 0.0 } else { 10.0 * uniform() };
             let mut q = lower + (upper - lower) * uniform();
             let mut m = Motion::default();
             let run = (uniform() * 300.0) as usize;
             for _ in 0..run {
-                let b = joint_box_jerk(q, m, lower, upper, vmax, accel, jerk, dt);
+                let b = joint_box_jerk(q, m, lower, upper, vmax, accel, jerk, dt, wait);
                 let v = if uniform() < 0.5 { b.hi } else { b.lo };
                 q += v * dt;
                 m = Motion { v, step: v - m.v };
             }
             let mut n = 0;
             while m.v != 0.0 || m.step != 0.0 {
-                let b = joint_box_jerk(q, m, lower, upper, vmax, accel, jerk, dt);
+                let b = joint_box_jerk(q, m, lower, upper, vmax, accel, jerk, dt, wait);
                 let v = brake_jerk(m, accel, jerk, dt);
                 assert!(
                     b.lo <= v && v <= b.hi,

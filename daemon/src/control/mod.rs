@@ -203,6 +203,9 @@ pub struct Controller {
     /// The drives' transport delay \[s\]: each step acts on the measured state moved on by
     /// this long at the previous command.
     delay: f64,
+    /// The drives' velocity-loop time constant τ \[s\]: a lagging joint still travels about
+    /// τ·q̇ after its command changes, which its position limits' braking bound allows for.
+    tau: f64,
     /// The predicted state of the last step (capacity nq).
     q_pred: Vec<f64>,
     /// How long each client level has moved freely (see `mark_levels`) \[s\].
@@ -246,6 +249,10 @@ impl Controller {
         Self {
             period: robot.config.period_s,
             delay,
+            tau: {
+                let t = robot.config.control.drive_time_constant_s;
+                if t.is_finite() && t > 0.0 { t } else { 0.0 }
+            },
             q_pred: Vec::with_capacity(kin.nq()),
             prev: vec![0.0; nv],
             prev_step: vec![0.0; nv],
@@ -533,6 +540,8 @@ impl Controller {
             }
             row[c] = 1.0;
             let l = self.kin.limits()[c - base];
+            // A lagging drive trails its commands by about τ (`control.drive-time-constant-s`):
+            // it still travels τ/Δt periods at its speed before a brake takes hold.
             let b = limits::joint_box_jerk(
                 q[qbase + c - base],
                 limits::Motion { v: self.prev[c], step: self.prev_step[c] },
@@ -542,6 +551,7 @@ impl Controller {
                 l.acceleration,
                 l.jerk,
                 self.period,
+                self.tau / self.period,
             );
             if b.status != limits::BoxStatus::Ok {
                 flags.limits_gave_way = true;
