@@ -313,6 +313,15 @@ struct Steps {
 }
 
 impl Steps {
+    /// The limits of a joint at period `dt` in the units of one period, the acceleration
+    /// lowered by [`effective_step`]; `Err(a / dt)`, the acceleration to use without a jerk
+    /// limit, where the jerk limit never binds (jΔt² ≥ 2aΔt: any step in [−aΔt, aΔt] is within
+    /// one jerk step of any other, and P(x) = 0 for x ≤ aΔt).
+    fn new(vmax: f64, accel: f64, jerk: f64, dt: f64) -> Result<Self, f64> {
+        let (j, a) = (jerk * dt * dt, effective_step(accel, jerk, dt));
+        if j < 2.0 * a { Ok(Self { vmax, a, j }) } else { Err(a / dt) }
+    }
+
     /// P(x) = Σ_{i≥1} max(x − i·j, 0): the velocity a change of x per period still adds when
     /// it is ramped down to zero at one jerk step per period.
     fn p(&self, x: f64) -> f64 {
@@ -452,15 +461,12 @@ pub fn joint_box_jerk(
     dt: f64,
     wait: f64,
 ) -> JointBox {
-    let j = jerk * dt * dt;
-    let a = effective_step(accel, jerk, dt);
-    if !(j < 2.0 * a) {
-        // The jerk limit never binds: any step in [−aΔt, aΔt] is within one jerk step of any
-        // other, and P(x) = 0 for x ≤ aΔt.
-        return joint_box_lagged(q, m.v, lower, upper, vmax, a / dt, dt, wait);
-    }
+    let k = match Steps::new(vmax, accel, jerk, dt) {
+        Ok(k) => k,
+        Err(accel) => return joint_box_lagged(q, m.v, lower, upper, vmax, accel, dt, wait),
+    };
+    let (a, j) = (k.a, k.j);
     let wait = if wait.is_finite() { wait.max(0.0) } else { 0.0 };
-    let k = Steps { vmax, a, j };
     let v = m.v;
     let mut status = BoxStatus::Ok;
     let (mut slo, mut shi) = ((m.step - j).max(-a), (m.step + j).min(a));
@@ -516,20 +522,10 @@ pub fn joint_box_jerk(
     let (lo0, hi0) = (lo, hi);
     // Both excursions grow with the step (property-tested): bisect for the ends that fit.
     if !fits(hi, mu).1 {
-        let (mut good, mut bad) = (b, hi);
-        for _ in 0..BISECTIONS {
-            let mid = 0.5 * (good + bad);
-            if fits(mid, mu).1 { good = mid } else { bad = mid }
-        }
-        hi = good;
+        hi = bisect(b, hi, |s| fits(s, mu).1);
     }
     if !fits(lo, mu).0 {
-        let (mut good, mut bad) = (b, lo);
-        for _ in 0..BISECTIONS {
-            let mid = 0.5 * (good + bad);
-            if fits(mid, mu).0 { good = mid } else { bad = mid }
-        }
-        lo = good;
+        lo = bisect(b, lo, |s| fits(s, mu).0);
     }
     JointBox { lo: v + lo, hi: v + hi, position_binds: lo > lo0 || hi < hi0, status }
 }
@@ -538,15 +534,23 @@ pub fn joint_box_jerk(
 /// step range of the exact one (on the safe side).
 const BISECTIONS: usize = 30;
 
+/// The last point found to satisfy `ok` bisecting from `good` (which does) towards `bad`
+/// (which does not), [`BISECTIONS`] times.
+fn bisect(mut good: f64, mut bad: f64, ok: impl Fn(f64) -> bool) -> f64 {
+    for _ in 0..BISECTIONS {
+        let mid = 0.5 * (good + bad);
+        if ok(mid) { good = mid } else { bad = mid }
+    }
+    good
+}
+
 /// The command of a controlled stop with a jerk limit (+∞: [`brake`]): the next command of
 /// the brake from `m` (module docs), within every later box of a state the daemon produced.
 pub fn brake_jerk(m: Motion, accel: f64, jerk: f64, dt: f64) -> f64 {
-    let j = jerk * dt * dt;
-    let a = effective_step(accel, jerk, dt);
-    if !(j < 2.0 * a) {
-        return brake(m.v, a / dt, dt);
+    match Steps::new(f64::INFINITY, accel, jerk, dt) {
+        Ok(k) => m.v + k.brake(m),
+        Err(accel) => brake(m.v, accel, dt),
     }
-    m.v + Steps { vmax: f64::INFINITY, a, j }.brake(m)
 }
 
 #[cfg(test)]
