@@ -1,6 +1,8 @@
 //! The whole library cycle (`Controller::step`: kinematics, collision, task rows, the solve,
 //! the clamped command) allocates nothing after set-up, with a pose task, an obstacle and the
-//! default stack (debug and release).
+//! default stack (debug and release), on both embedded robots: `builtin:reem-like` (velocity
+//! and acceleration limits) and `builtin:arm7` (Franka's jerk limits as well: the jerk box, the
+//! jerk-limited braking bounds and the jerk-limited stop ramp).
 
 use hik_config::ConfigSource;
 use hik_daemon::collision::{Obstacle, Shape, setup};
@@ -12,18 +14,59 @@ use nalgebra::{IsometryMatrix3, Vector3};
 #[global_allocator]
 static ALLOC: Counting = Counting;
 
+/// One embedded robot for the tests below: its hand link, a reachable hand target and an
+/// obstacle's centre near it (world frame, m), and whether it has jerk limits.
+struct Case {
+    robot: &'static str,
+    hand: &'static str,
+    target: [f64; 3],
+    obstacle: [f64; 3],
+    jerk: bool,
+}
+
+const REEM: Case = Case {
+    robot: "builtin:reem-like",
+    hand: "arm_right_7_link",
+    target: [0.35, -0.1, 1.0],
+    obstacle: [0.3, -0.2, 1.0],
+    jerk: false,
+};
+const ARM7: Case = Case {
+    robot: "builtin:arm7",
+    hand: "tool_link",
+    target: [0.4, 0.1, 0.6],
+    obstacle: [0.35, 0.0, 0.6],
+    jerk: true,
+};
+
+fn load(case: &Case) -> hik_daemon::setup::LoadedRobot {
+    let robot = hik_daemon::setup::load(&ConfigSource::parse(case.robot)).expect("loads");
+    let jerk = robot.kinematics.limits().iter().any(|l| l.jerk.is_finite());
+    assert_eq!(jerk, case.jerk, "{}: jerk limits configured", case.robot);
+    robot
+}
+
 #[test]
 fn the_cycle_allocates_nothing() {
-    let robot = hik_daemon::setup::load(&ConfigSource::parse("builtin:reem-like")).expect("loads");
+    cycle_allocates_nothing(&REEM);
+}
+
+#[test]
+fn the_jerk_limited_cycle_allocates_nothing() {
+    cycle_allocates_nothing(&ARM7);
+}
+
+fn cycle_allocates_nothing(case: &Case) {
+    let robot = load(case);
     let (nq, nv) = (robot.kinematics.nq(), robot.kinematics.nv());
     let model = setup::model(&robot).expect("collision model");
     let mut c = Controller::new(&robot, model, 8, vec![0.0; nq], 1.0);
-    let hand = c.kinematics().link_id("arm_right_7_link").expect("link");
+    let hand = c.kinematics().link_id(case.hand).expect("link");
     c.push(
         0,
         Task {
             kind: TaskKind::Position { link: hand, point: Vector3::zeros(), mask: [true; 3] },
-            target: Target::Position(Vector3::new(0.35, -0.1, 1.0)),
+            target: Target::Position(Vector3::from(case.target)),
             gain: 10.0,
             bounds: Bounds::Equality,
             weights: vec![],
@@ -33,7 +76,7 @@ fn the_cycle_allocates_nothing() {
     .expect("push");
     let mut o = Obstacle::fixed(
         Shape::Sphere { radius: 0.08 },
-        IsometryMatrix3::translation(0.3, -0.2, 1.0),
+        IsometryMatrix3::translation(case.obstacle[0], case.obstacle[1], case.obstacle[2]),
     );
     o.linear_velocity = Vector3::new(-0.1, 0.0, 0.0);
     c.collision().set_obstacles(&[o]).expect("obstacle");
@@ -58,7 +101,7 @@ fn the_cycle_allocates_nothing() {
         sum
     });
     assert!(sum.is_finite());
-    assert_eq!(n, 0, "the cycle allocated {n} times");
+    assert_eq!(n, 0, "{}: the cycle allocated {n} times", case.robot);
 }
 
 /// The wire-level cycle the daemon's real-time thread runs (`control::Cycle`): joint states,
@@ -68,22 +111,35 @@ fn the_cycle_allocates_nothing() {
 /// tests/tests/daemon_e2e.rs.)
 #[test]
 fn the_wire_cycle_allocates_nothing() {
+    wire_cycle_allocates_nothing(&REEM);
+}
+
+#[test]
+fn the_jerk_limited_wire_cycle_allocates_nothing() {
+    wire_cycle_allocates_nothing(&ARM7);
+}
+
+fn wire_cycle_allocates_nothing(case: &Case) {
     use hik_daemon::control::{ClientTask, Cycle, Replaced};
     use hik_shm_types::{
         CMD_STOPPING, Command, JointState, ObstacleMsg, ObstacleSet, STATE_VELOCITY_MEASURED,
         ShapeCode, Status,
     };
 
-    let robot = hik_daemon::setup::load(&ConfigSource::parse("builtin:reem-like")).expect("loads");
+    let robot = load(case);
     let nq = robot.kinematics.nq();
     let mut cycle = Cycle::new(Controller::from_robot(&robot).expect("controller"), 2);
-    let hand = cycle.controller().kinematics().link_id("arm_left_7_link").expect("link");
+    let hand = cycle.controller().kinematics().link_id(case.hand).expect("link");
     let make = |x: f64| ClientTask {
         level: 0,
         active: true,
         task: Task {
             kind: TaskKind::Position { link: hand, point: Vector3::zeros(), mask: [true; 3] },
-            target: Target::Position(Vector3::new(x, 0.3, 0.9)),
+            target: Target::Position(Vector3::new(
+                case.target[0] + x - 0.3,
+                case.target[1],
+                case.target[2],
+            )),
             gain: 10.0,
             bounds: Bounds::Equality,
             weights: vec![1.0; 3],
@@ -101,12 +157,15 @@ fn the_wire_cycle_allocates_nothing() {
         id: 1,
         shape: ShapeCode::Capsule as u32,
         size: [0.05, 0.2, 0.0],
-        position: [0.4, 0.3, 0.9],
+        position: [case.obstacle[0], case.obstacle[1] + 0.1, case.obstacle[2]],
         linear_velocity: [0.0, -0.1, 0.0],
         ttl_s: 0.05,
         ..ObstacleMsg::EMPTY
     };
     set.obstacles[1] = ObstacleMsg { id: 2, shape: 77, ..set.obstacles[0] };
+    let l3 = robot.kinematics.limits()[3];
+    let mid3 = 0.5 * (l3.lower + l3.upper);
+    state.position[3] = mid3;
     let mut cmd = Command::zeroed();
     let mut status = Status::zeroed();
     cycle.warm_up(20);
@@ -128,7 +187,7 @@ fn the_wire_cycle_allocates_nothing() {
             // A gap of 5 periods every 100 (a stale hold), a NaN state every 250.
             if k % 100 < 95 {
                 state.sequence = k;
-                state.position[3] = if k.is_multiple_of(250) { f64::NAN } else { 0.2 };
+                state.position[3] = if k.is_multiple_of(250) { f64::NAN } else { mid3 };
                 // Every other stretch of 200 cycles the driver reports its velocity (the box
                 // then around it).
                 if (k / 200).is_multiple_of(2) {
@@ -159,7 +218,7 @@ fn the_wire_cycle_allocates_nothing() {
             run(k, &mut cycle, &mut fresh, &mut back);
         }
     });
-    assert_eq!(n, 0, "the wire cycle allocated {n} times");
+    assert_eq!(n, 0, "{}: the wire cycle allocated {n} times", case.robot);
     assert!(cycle.last_flags() & CMD_STOPPING != 0, "the stop ramp ran: {:#x}", cycle.last_flags());
     let c = cycle.counters();
     assert!(c.stale_cycles > 0 && c.invalid_states > 0 && c.invalid_obstacles > 0, "{c:?}");
