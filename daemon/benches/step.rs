@@ -20,8 +20,8 @@
 //! of the solves did (iterations, decompositions, active-set changes) against the mean, on
 //! stderr. For diagnosis (timings then mean nothing):
 //! `HIK_STEP_REPLAY=N cargo bench -p hik-daemon --bench step --features solver-trace -- NAME`
-//! replays the first three solves of more than N iterations from their warm start with the
-//! solver's search trace on stderr.
+//! replays the first three measured solves (after the warm-up) of more than N iterations from
+//! their warm start with the solver's search trace on stderr.
 
 use std::hint::black_box;
 use std::time::Instant;
@@ -178,7 +178,7 @@ fn run(name: &str, wide: bool, rate: f64, extra: bool, damping: f64) {
         #[cfg(feature = "solver-trace")]
         if let (Some(limit), Some(pre)) = (replay, &pre) {
             let h = cycle.controller().solver();
-            if h.iterations() > limit && replayed < 3 {
+            if k >= 500 && h.iterations() > limit && replayed < 3 {
                 replayed += 1;
                 replay_traced(k, h, pre);
             }
