@@ -39,6 +39,37 @@ pub fn skip(test: &str, why: &str) {
     let _ = writeln!(std::io::stderr(), "SKIPPED {test}: {why}");
 }
 
+/// The interpreter of a Python venv `target/<name>` holding `packages` from PyPI, made once:
+/// built in a temporary directory beside it and renamed into place, so that a failed (or a
+/// concurrent) build never leaves half a venv behind. `Err` says which step failed.
+pub fn python_venv(name: &str, packages: &[&str]) -> Result<PathBuf, String> {
+    let root = repo_root();
+    let venv = root.join("target").join(name);
+    let python = venv.join("bin/python");
+    if python.exists() {
+        return Ok(python);
+    }
+    let tmp = root.join("target").join(format!("{name}.{}", std::process::id()));
+    let made = Command::new("python3").args(["-m", "venv"]).arg(&tmp).status();
+    if !made.is_ok_and(|s| s.success()) {
+        let _ = std::fs::remove_dir_all(&tmp);
+        return Err(format!("python3 -m venv {} failed", tmp.display()));
+    }
+    let pip =
+        Command::new(tmp.join("bin/pip")).args(["install", "--quiet"]).args(packages).status();
+    if !pip.is_ok_and(|s| s.success()) {
+        let _ = std::fs::remove_dir_all(&tmp);
+        return Err(format!(
+            "pip could not install {} (PyPI must be reachable)",
+            packages.join(" ")
+        ));
+    }
+    // Another test may have made it meanwhile: then the rename fails and ours goes.
+    let _ = std::fs::rename(&tmp, &venv);
+    let _ = std::fs::remove_dir_all(&tmp);
+    Ok(python)
+}
+
 /// Path of the `hikd` binary of the profile these tests were built with, built if needed.
 pub fn hikd() -> &'static Path {
     static BIN: OnceLock<PathBuf> = OnceLock::new();

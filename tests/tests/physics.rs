@@ -40,32 +40,19 @@ const DISTANCE_TOLERANCE_M: f64 = 0.001;
 
 /// The interpreter with mujoco, numpy and iceoryx2 0.9.3, or None (said as SKIPPED).
 fn mujoco_python() -> Option<PathBuf> {
-    let root = hik_tests::repo_root();
-    let venv = root.join("target/python-venv-mujoco");
-    let given = std::env::var_os("HIK_PYTHON_MUJOCO").map(PathBuf::from);
-    let python = given.clone().unwrap_or_else(|| venv.join("bin/python"));
-    if given.is_none() && !python.exists() {
-        let tmp = root.join(format!("target/python-venv-mujoco.{}", std::process::id()));
-        let made = Command::new("python3").args(["-m", "venv"]).arg(&tmp).status();
-        if !made.is_ok_and(|s| s.success()) {
-            let _ = std::fs::remove_dir_all(&tmp);
-            hik_tests::skip("physics", "python3 -m venv failed");
-            return None;
-        }
-        let pip = Command::new(tmp.join("bin/pip"))
-            .args(["install", "--quiet", "iceoryx2==0.9.3", "mujoco==4.2.0", "numpy"])
-            .status();
-        if !pip.is_ok_and(|s| s.success()) {
-            let _ = std::fs::remove_dir_all(&tmp);
-            hik_tests::skip(
-                "physics",
-                "pip could not install mujoco==4.2.0, numpy and iceoryx2==0.9.3",
-            );
-            return None;
-        }
-        let _ = std::fs::rename(&tmp, &venv);
-        let _ = std::fs::remove_dir_all(&tmp);
-    }
+    let python = match std::env::var_os("HIK_PYTHON_MUJOCO") {
+        Some(p) => PathBuf::from(p),
+        None => match hik_tests::python_venv(
+            "python-venv-mujoco",
+            &["iceoryx2==0.9.3", "mujoco==4.2.0", "numpy"],
+        ) {
+            Ok(p) => p,
+            Err(why) => {
+                hik_tests::skip("physics", &why);
+                return None;
+            }
+        },
+    };
     let ok = Command::new(&python)
         .args(["-c", "import mujoco, numpy, iceoryx2"])
         .status()

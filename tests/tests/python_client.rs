@@ -14,24 +14,8 @@ fn venv_python() -> PathBuf {
         return PathBuf::from(p);
     }
     let root = hik_tests::repo_root();
-    let venv = root.join("target/python-venv");
-    let python = venv.join("bin/python");
-    if !python.exists() {
-        let tmp = root.join(format!("target/python-venv.{}", std::process::id()));
-        let ok = Command::new("python3")
-            .args(["-m", "venv"])
-            .arg(&tmp)
-            .status()
-            .expect("python3 -m venv");
-        assert!(ok.success(), "python3 -m venv failed");
-        let ok = Command::new(tmp.join("bin/pip"))
-            .args(["install", "--quiet", "iceoryx2==0.9.3", "wheel"])
-            .status()
-            .expect("pip");
-        assert!(ok.success(), "pip install iceoryx2==0.9.3 failed (PyPI must be reachable)");
-        let _ = std::fs::rename(&tmp, &venv);
-        let _ = std::fs::remove_dir_all(&tmp);
-    }
+    let python = hik_tests::python_venv("python-venv", &["iceoryx2==0.9.3", "wheel"])
+        .unwrap_or_else(|why| panic!("{why}"));
     // The package itself, from this checkout (its one dependency is already there).
     let ok = Command::new(&python)
         .args(["-m", "pip", "install", "--quiet", "--no-deps", "--no-build-isolation"])
