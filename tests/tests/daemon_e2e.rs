@@ -85,12 +85,20 @@ impl Daemon {
     /// A connection once the daemon's services exist (the status channel is the last one the
     /// cycle creates; the task server opens after it).
     fn connect(&mut self) -> (Connection, hik_client::TaskClient, hik_client::StatusSubscriber) {
+        self.connect_to(ROBOT)
+    }
+
+    /// As `connect`, to the daemon of robot `robot` (its `daemon.name`).
+    fn connect_to(
+        &mut self,
+        robot: &str,
+    ) -> (Connection, hik_client::TaskClient, hik_client::StatusSubscriber) {
         let end = Instant::now() + Duration::from_secs(60);
         loop {
             if let Some(st) = self.child.try_wait().expect("poll hikd") {
                 panic!("hikd exited during start-up: {st}\n{}", self.stderr());
             }
-            let c = Connection::open(&self.prefix, ROBOT).expect("client node");
+            let c = Connection::open(&self.prefix, robot).expect("client node");
             match (c.tasks(1).map(|t| t.with_timeout(ANSWER_TIMEOUT)), c.status_subscriber()) {
                 (Ok(t), Ok(s)) => return (c, t, s),
                 (Err(ClientError::NotRunning { .. }), _)
@@ -178,12 +186,18 @@ struct Sim {
 
 impl Sim {
     fn start(prefix: &str, vmax: Vec<f64>) -> Self {
+        Self::start_for(prefix, ROBOT, vmax)
+    }
+
+    /// As `start`, for the daemon of robot `robot`.
+    fn start_for(prefix: &str, robot: &str, vmax: Vec<f64>) -> Self {
         let ctl = Arc::new(SimControl::default());
         let seen = Arc::new(Mutex::new(Vec::new()));
         let last_seq = Arc::new(Mutex::new(0));
         let (c2, s2, l2, p) = (ctl.clone(), seen.clone(), last_seq.clone(), prefix.to_owned());
+        let robot = robot.to_owned();
         let thread = std::thread::spawn(move || {
-            let conn = Connection::open(&p, ROBOT).expect("sim node");
+            let conn = Connection::open(&p, &robot).expect("sim node");
             let state_pub = conn.joint_state_publisher().expect("state publisher");
             let cmds = conn.command_subscriber().expect("command subscriber");
             let n = vmax.len();
@@ -281,12 +295,19 @@ fn pose_spec(link: &str, point: [f64; 3], position: [f64; 3], orientation: [f64;
 /// A hand target reachable without collisions: the hand's pose at a random configuration
 /// inside the limits, far from self-collision.
 fn reachable_hand_target(link: &str, point: [f64; 3]) -> ([f64; 3], [f64; 4]) {
-    let robot = hik_daemon::setup::load(&ConfigSource::parse("builtin:reem-like")).unwrap();
+    reachable_target_of("builtin:reem-like", link, point)
+}
+
+/// As `reachable_hand_target`, on the robot of configuration `config`.
+fn reachable_target_of(config: &str, link: &str, point: [f64; 3]) -> ([f64; 3], [f64; 4]) {
+    let robot = hik_daemon::setup::load(&ConfigSource::parse(config)).unwrap();
     let mut kin = robot.kinematics.clone();
     let mut probe = collision_setup::model(&robot).unwrap();
     let hand = kin.link_id(link).unwrap();
     let mut r = SplitMix64::new(5);
-    let goal = loop {
+    // The first configuration with every pair 0.15 m apart, else the most open of 2 000.
+    let mut best = (f64::NEG_INFINITY, Vec::new());
+    for _ in 0..2000 {
         let g: Vec<f64> = kin
             .limits()
             .iter()
@@ -294,10 +315,17 @@ fn reachable_hand_target(link: &str, point: [f64; 3]) -> ([f64; 3], [f64; 4]) {
             .collect();
         kin.update(&g);
         probe.update(&kin);
-        if (0..probe.pairs().len()).all(|i| probe.pair_status(i).distance > 0.15) {
-            break g;
+        let gap = (0..probe.pairs().len())
+            .map(|i| probe.pair_status(i).distance)
+            .fold(f64::INFINITY, f64::min);
+        if gap > best.0 {
+            best = (gap, g);
         }
-    };
+        if gap > 0.15 {
+            break;
+        }
+    }
+    let goal = best.1;
     kin.update(&goal);
     let p = kin.point_world(hand, &Vector3::from(point));
     let rot = UnitQuaternion::from_rotation_matrix(&kin.link_pose(hand).rotation);
@@ -803,19 +831,28 @@ fn the_2014_rate_of_100_hz_works_and_sigint_stops_it() {
 /// ramp, then zero velocity (`CMD_HOLD | CMD_STOPPING`), and the daemon exits cleanly.
 #[test]
 fn sigterm_brakes_to_zero_within_the_acceleration_limits_then_exits() {
+    sigterm_ramp("builtin:reem-like", "reem-like", "arm_left_7_link", [0.0, 0.0, -0.1]);
+}
+
+/// The same on builtin:arm7, whose joints have jerk limits (Franka's): the ramp is within
+/// them too, on the wire.
+#[test]
+fn sigterm_brakes_to_zero_within_the_jerk_limits_then_exits() {
+    sigterm_ramp("builtin:arm7", "arm7", "tool_link", [0.0, 0.0, 0.0]);
+}
+
+fn sigterm_ramp(config: &str, name: &str, link: &str, point: [f64; 3]) {
     let prefix = prefix("stopramp");
-    let mut daemon = Daemon::start_other(&prefix);
-    let (conn, tasks, status) = daemon.connect();
-    let sim = Sim::start(&prefix, velocity_limits());
-    wait_status(&status, Duration::from_secs(60), "commanding", |s| s.runtime & RT_COMMANDING != 0);
-    let robot = hik_daemon::setup::load(&ConfigSource::parse("builtin:reem-like")).unwrap();
+    let robot = hik_daemon::setup::load(&ConfigSource::parse(config)).unwrap();
     let limits = robot.kinematics.limits().to_vec();
     let dt = robot.config.period_s;
+    let mut daemon = Daemon::start_config(&prefix, config, &[]);
+    let (conn, tasks, status) = daemon.connect_to(name);
+    let sim = Sim::start_for(&prefix, name, limits.iter().map(|l| l.velocity).collect());
+    wait_status(&status, Duration::from_secs(60), "commanding", |s| s.runtime & RT_COMMANDING != 0);
     let cmds = conn.command_subscriber().expect("command subscriber");
     // A far hand target: the arm moves fast.
-    let link = "arm_left_7_link";
-    let point = [0.0, 0.0, -0.1];
-    let (pos, ori) = reachable_hand_target(link, point);
+    let (pos, ori) = reachable_target_of(config, link, point);
     tasks.push(&pose_spec(link, point, pos, ori)).expect("push the hand task");
     let moving = watch_commands(
         &cmds,
@@ -860,8 +897,23 @@ fn sigterm_brakes_to_zero_within_the_acceleration_limits_then_exits() {
     );
     // Consecutive commands (none dropped between them): within the limits, slowing down, the
     // positions one period of the new velocity on.
-    let before = &seen[first.saturating_sub(1)..];
-    let mut pairs = 0;
+    let before = &seen[first.saturating_sub(2)..];
+    let (mut pairs, mut triples, mut worst_jerk) = (0, 0, 0.0f64);
+    for w in before.windows(3) {
+        // The jerk where configured: three consecutive commands, the last two stopping.
+        if w[2].cycle == w[1].cycle + 1
+            && w[1].cycle == w[0].cycle + 1
+            && w[2].flags & CMD_STOPPING != 0
+        {
+            triples += 1;
+            for (i, l) in limits.iter().enumerate().filter(|(_, l)| l.jerk.is_finite()) {
+                let d2 = w[2].velocity[i] - 2.0 * w[1].velocity[i] + w[0].velocity[i];
+                let r = d2.abs() / (l.jerk * dt * dt);
+                worst_jerk = worst_jerk.max(r);
+                assert!(r <= 1.0 + 1e-9, "joint {i}: {r} × its jerk limit while stopping");
+            }
+        }
+    }
     for w in before.windows(2) {
         if w[1].cycle != w[0].cycle + 1 || w[1].flags & CMD_STOPPING == 0 {
             continue;
@@ -869,7 +921,12 @@ fn sigterm_brakes_to_zero_within_the_acceleration_limits_then_exits() {
         pairs += 1;
         for (i, l) in limits.iter().enumerate() {
             let (a, b) = (w[0].velocity[i], w[1].velocity[i]);
-            assert!(b.abs() <= a.abs(), "joint {i} sped up while stopping: {a} -> {b}");
+            // (A jerk-limited joint that was speeding up keeps doing so while its acceleration
+            // ramps down: only the others slow down from the first period on.)
+            assert!(
+                l.jerk.is_finite() || b.abs() <= a.abs(),
+                "joint {i} sped up while stopping: {a} -> {b}"
+            );
             assert!(
                 (b - a).abs() <= l.acceleration * dt * (1.0 + 1e-9),
                 "joint {i}: {} rad/s² > {}",
@@ -883,6 +940,11 @@ fn sigterm_brakes_to_zero_within_the_acceleration_limits_then_exits() {
         }
     }
     assert!(pairs > 10, "only {pairs} consecutive stopping commands read");
+    if limits.iter().any(|l| l.jerk.is_finite()) {
+        assert!(triples > 10, "only {triples} consecutive triples of stopping commands read");
+        // Not vacuous: the ramp's jerk reached its limit.
+        assert!(worst_jerk > 0.5, "the ramp's largest jerk is {worst_jerk} of its limit");
+    }
     drop(sim);
 }
 
