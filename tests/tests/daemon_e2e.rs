@@ -686,9 +686,19 @@ fn one_daemon_per_robot_and_a_killed_one_is_cleaned_up() {
     first.signal("-KILL");
     let _ = first.child.wait();
     let mut second = Daemon::start_other(&prefix);
-    let (_c, tasks, _s) = second.connect();
-    assert_eq!(tasks.list().unwrap().count, 0);
-    drop(tasks);
+    // For a moment after the start the killed daemon's services may still be there (the new
+    // one removes them as it starts): a client that opened those gets no answer, and connects
+    // again until the new daemon answers.
+    let end = Instant::now() + Duration::from_secs(60);
+    let count = loop {
+        let (_c, tasks, _s) = second.connect();
+        match tasks.list() {
+            Ok(l) => break l.count,
+            Err(ClientError::Timeout { .. }) if Instant::now() < end => {}
+            Err(e) => panic!("the restarted daemon's task list: {e}"),
+        }
+    };
+    assert_eq!(count, 0);
     let (st, err) = second.terminate();
     assert!(st.success(), "hikd exit {st}: {err}");
 }
@@ -829,15 +839,13 @@ fn the_2014_rate_of_100_hz_works_and_sigint_stops_it() {
 /// SIGTERM while the robot moves: the commands brake to zero within every joint's
 /// acceleration limit (`CMD_HOLD | CMD_STOPPING | CMD_BRAKING`), their positions follow the
 /// ramp, then zero velocity (`CMD_HOLD | CMD_STOPPING`), and the daemon exits cleanly.
+///
+/// Then the same on builtin:arm7, whose joints have jerk limits (Franka's): the ramp is within
+/// them too, on the wire. (One after the other, in one test: a debug-build daemon at 1 kHz is
+/// a good part of a small CI machine, beside the other tests' daemons.)
 #[test]
-fn sigterm_brakes_to_zero_within_the_acceleration_limits_then_exits() {
+fn sigterm_brakes_to_zero_within_the_acceleration_and_jerk_limits_then_exits() {
     sigterm_ramp("builtin:reem-like", "reem-like", "arm_left_7_link", [0.0, 0.0, -0.1]);
-}
-
-/// The same on builtin:arm7, whose joints have jerk limits (Franka's): the ramp is within
-/// them too, on the wire.
-#[test]
-fn sigterm_brakes_to_zero_within_the_jerk_limits_then_exits() {
     sigterm_ramp("builtin:arm7", "arm7", "tool_link", [0.0, 0.0, 0.0]);
 }
 
