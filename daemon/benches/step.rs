@@ -38,6 +38,8 @@ use hik_shm_types::{
 use nalgebra::{IsometryMatrix3, Vector3};
 
 const STEPS: usize = 20_000;
+/// Steps run before the measured ones (the robot leaving rest, the warm start settling).
+const WARM_UP: usize = 500;
 
 fn controller(robot: &LoadedRobot, wide: bool, damping: f64) -> Controller {
     let c = &robot.config.control;
@@ -162,7 +164,7 @@ fn run(name: &str, wide: bool, rate: f64, extra: bool, damping: f64) {
         std::env::var("HIK_STEP_REPLAY").ok().map(|v| v.parse().expect("HIK_STEP_REPLAY: a count"));
     #[cfg(feature = "solver-trace")]
     let mut replayed = 0;
-    for k in 0..(STEPS + 500) as u64 {
+    for k in 0..(STEPS + WARM_UP) as u64 {
         let t = k as f64 * dt;
         // The target moves every cycle, as a streamed trajectory would: a new task per cycle.
         let next = task(t);
@@ -178,7 +180,7 @@ fn run(name: &str, wide: bool, rate: f64, extra: bool, damping: f64) {
         #[cfg(feature = "solver-trace")]
         if let (Some(limit), Some(pre)) = (replay, &pre) {
             let h = cycle.controller().solver();
-            if k >= 500 && h.iterations() > limit && replayed < 3 {
+            if k >= WARM_UP as u64 && h.iterations() > limit && replayed < 3 {
                 replayed += 1;
                 replay_traced(k, h, pre);
             }
@@ -188,7 +190,7 @@ fn run(name: &str, wide: bool, rate: f64, extra: bool, damping: f64) {
         // 5 ms lag), the drive the default configuration expects.
         drive.step(&cmd.velocity[..nq], &mut q_true);
         state.position[..nq].copy_from_slice(&q_true);
-        if k >= 500 {
+        if k >= WARM_UP as u64 {
             total.push(us);
             let st = cycle.controller().times();
             for (s, ns) in

@@ -292,13 +292,8 @@ fn pose_spec(link: &str, point: [f64; 3], position: [f64; 3], orientation: [f64;
     s
 }
 
-/// A hand target reachable without collisions: the hand's pose at a random configuration
-/// inside the limits, far from self-collision.
-fn reachable_hand_target(link: &str, point: [f64; 3]) -> ([f64; 3], [f64; 4]) {
-    reachable_target_of("builtin:reem-like", link, point)
-}
-
-/// As `reachable_hand_target`, on the robot of configuration `config`.
+/// A hand target reachable without collisions on the robot of configuration `config`: the
+/// hand's pose at a random configuration inside the limits, far from self-collision.
 fn reachable_target_of(config: &str, link: &str, point: [f64; 3]) -> ([f64; 3], [f64; 4]) {
     let robot = hik_daemon::setup::load(&ConfigSource::parse(config)).unwrap();
     let mut kin = robot.kinematics.clone();
@@ -364,7 +359,7 @@ fn the_daemon_moves_the_robot_refuses_bad_input_and_holds_on_stale_state() {
     // A hand pose task converges; its level is reported satisfied.
     let link = "arm_left_7_link";
     let point = [0.0, 0.0, -0.1];
-    let (pos, ori) = reachable_hand_target(link, point);
+    let (pos, ori) = reachable_target_of("builtin:reem-like", link, point);
     let id = tasks.push(&pose_spec(link, point, pos, ori)).expect("push the hand task");
     let list = tasks.list().unwrap();
     assert_eq!(list.count, 1);

@@ -130,16 +130,15 @@ fn wire_cycle_allocates_nothing(case: &Case) {
     let nq = robot.kinematics.nq();
     let mut cycle = Cycle::new(Controller::from_robot(&robot).expect("controller"), 2);
     let hand = cycle.controller().kinematics().link_id(case.hand).expect("link");
-    let make = |x: f64| ClientTask {
+    // Task i: the case's hand target moved i · 0.1 mm along x.
+    let make = |i: u32| ClientTask {
         level: 0,
         active: true,
         task: Task {
             kind: TaskKind::Position { link: hand, point: Vector3::zeros(), mask: [true; 3] },
-            target: Target::Position(Vector3::new(
-                case.target[0] + x - 0.3,
-                case.target[1],
-                case.target[2],
-            )),
+            target: Target::Position(
+                Vector3::from(case.target) + Vector3::x() * 1e-4 * f64::from(i),
+            ),
             gain: 10.0,
             bounds: Bounds::Equality,
             weights: vec![1.0; 3],
@@ -147,7 +146,7 @@ fn wire_cycle_allocates_nothing(case: &Case) {
         },
     };
     // Tasks are built off the cycle; the ones handed back are kept to be dropped after it.
-    let mut fresh: Vec<ClientTask> = (0..200).map(|i| make(0.3 + 1e-4 * f64::from(i))).collect();
+    let mut fresh: Vec<ClientTask> = (0..200).map(make).collect();
     let mut back: Vec<ClientTask> = Vec::with_capacity(400);
     let mut state = JointState::zeroed();
     state.dof = nq as u32;
