@@ -1096,8 +1096,8 @@ fn refused_start(mut cmd: Process, prefix: &str) -> String {
 /// another protocol version): while its program runs, hikd refuses to start and says why;
 /// killed, it is no obstacle, both after iceoryx2's dead-node cleanup and in the state of
 /// eclipse-iceoryx/iceoryx2#1584 (a static configuration no node refers to: made here by
-/// removing the killed program's node directory, the part a SIGKILL at the wrong moment
-/// leaves out).
+/// removing the program's node directory, the part a SIGKILL at the wrong moment leaves out,
+/// before killing it).
 #[test]
 fn a_service_of_other_types_blocks_a_start_only_while_its_program_runs() {
     use std::io::BufRead as _;
@@ -1115,26 +1115,31 @@ fn a_service_of_other_types_blocks_a_start_only_while_its_program_runs() {
         // Alive: refused, with the reason and what to do.
         let err = refused_start(Process::new(hik_tests::hikd()), &prefix);
         assert!(err.contains("IncompatibleTypes") && err.contains("another --prefix"), "{err}");
-        // Killed without a chance to clean up (and, for #1584, its node's files gone).
-        Process::new("kill").args(["-KILL", &foreign.id().to_string()]).status().unwrap();
-        let _ = foreign.wait();
         if orphan {
-            // Its directory and its monitor files.
-            let mut gone = 0;
+            // For #1584, its node's files gone: taken out of the node directory while it
+            // still runs, each by one rename, so that the dead-node cleanup that running
+            // daemons of the other tests do every second can never see (and clean up) the
+            // node in between. Removed afterwards.
+            let mut gone = Vec::new();
             for e in std::fs::read_dir(nodes).expect("node directory").flatten() {
-                if e.file_name().to_string_lossy().contains(id.as_str()) {
-                    let p = e.path();
-                    let r = if p.is_dir() {
-                        std::fs::remove_dir_all(&p)
-                    } else {
-                        std::fs::remove_file(&p)
-                    };
-                    r.expect("remove a file of the killed node");
-                    gone += 1;
+                let name = e.file_name().to_string_lossy().into_owned();
+                if name.contains(id.as_str()) {
+                    let to = std::path::Path::new(nodes)
+                        .with_file_name(format!("hik-test-removed-{}-{name}", std::process::id()));
+                    std::fs::rename(e.path(), &to).expect("move a file of the foreign node");
+                    gone.push(to);
                 }
             }
-            assert!(gone > 0, "no file of node {id} in {nodes}");
+            assert!(!gone.is_empty(), "no file of node {id} in {nodes}");
+            for p in gone {
+                let r =
+                    if p.is_dir() { std::fs::remove_dir_all(&p) } else { std::fs::remove_file(&p) };
+                r.expect("remove a file of the foreign node");
+            }
         }
+        // Killed without a chance to clean up.
+        Process::new("kill").args(["-KILL", &foreign.id().to_string()]).status().unwrap();
+        let _ = foreign.wait();
         let mut d = Daemon::start_other(&prefix);
         let (c, _t, _s) = d.connect();
         let _sim = Sim::start(&prefix, velocity_limits());
