@@ -1268,10 +1268,15 @@ fn two_clients_changing_tasks_at_once_each_get_their_own_answers_and_a_consisten
     // to move one of the other's (refused), and every 50 rounds pops and re-pushes one of its
     // own. Every answer must be its own: Ok for its tasks, NotOwner for the other's.
     let barrier = Arc::new(std::sync::Barrier::new(2));
+    // The clients stay connected until the daemon's list is read: a client that is gone has
+    // its tasks popped after the timeout, which on a loaded machine can come first.
+    let listed = Arc::new(std::sync::Barrier::new(3));
+    let (done, results) = std::sync::mpsc::channel();
     let ids: Arc<Mutex<[Vec<u32>; 2]>> = Arc::new(Mutex::new([Vec::new(), Vec::new()]));
     let workers: Vec<_> = (0..2u64)
         .map(|w| {
             let (prefix, barrier, ids) = (prefix.clone(), barrier.clone(), ids.clone());
+            let (listed, done) = (listed.clone(), done.clone());
             std::thread::spawn(move || {
                 let conn = Connection::open(&prefix, ROBOT).expect("node");
                 let t = conn.tasks(100 + w).expect("task client");
@@ -1311,17 +1316,26 @@ fn two_clients_changing_tasks_at_once_each_get_their_own_answers_and_a_consisten
                 for &id in &mine {
                     t.update(id, UPDATE_LEVEL, &u).expect("final update");
                 }
-                (100 + w, mine)
+                done.send((100 + w, mine)).expect("report");
+                drop(done);
+                listed.wait();
             })
         })
         .collect();
+    drop(done);
     let mut expected: Vec<(u32, u64)> = Vec::new();
-    for h in workers {
-        let (owner, mine) = h.join().expect("worker");
+    for _ in 0..2 {
+        // A worker that panicked has dropped its sender (and the other its own after
+        // reporting), and its message is on stderr.
+        let Ok((owner, mine)) = results.recv() else { panic!("a worker panicked (see above)") };
         expected.extend(mine.into_iter().map(|id| (id, owner)));
     }
     expected.sort_unstable();
     let list = tasks.list().unwrap();
+    listed.wait();
+    for h in workers {
+        h.join().expect("worker");
+    }
     let mut got: Vec<(u32, u64)> =
         list.list[..list.count as usize].iter().map(|i| (i.id, i.owner)).collect();
     got.sort_unstable();
