@@ -1,7 +1,8 @@
 //! # hik-client
 //!
-//! The client side of hik: a typed API over the daemon's shared-memory channels and the
-//! `hikctl` tool.
+//! The client side of hik: a typed API over the daemon's shared-memory channels. It depends
+//! on the message types (`hik-shm-types`) and iceoryx2 only, so that a client program does not
+//! compile the daemon; the `hikctl` tool is its own package (`client/hikctl`).
 //!
 //! ```no_run
 //! use hik_client::{Connection, shm};
@@ -21,7 +22,6 @@
 
 use std::time::{Duration, Instant};
 
-pub use hik_config::builtin;
 pub use hik_shm_types as shm;
 
 mod task;

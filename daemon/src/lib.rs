@@ -12,6 +12,7 @@
 //! | [`setup`] | start-up: configuration + URDF → resolved configuration and model |
 //! | [`tasks`] | task kinds (point, orientation, pose, posture, joint limits) as rows of a level |
 //! | [`solver`] | the HCOD hierarchical least-squares solver (equalities and inequalities at every level) |
+//! | [`sync`] | the workspace's atomics, each with the ordering its use needs |
 //!
 //! The runtime shell (channels, timing, service) comes next and calls [`control`]. The runtime
 //! shell (shared-memory channels, real-time thread, timing) lives in the binary.
@@ -26,4 +27,5 @@ pub mod model;
 pub mod offline;
 pub mod setup;
 pub mod solver;
+pub mod sync;
 pub mod tasks;

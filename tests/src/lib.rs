@@ -24,10 +24,18 @@ pub fn shared_dir() -> Option<PathBuf> {
 }
 
 /// The shared data directory, or print a visible skip message and return `None`.
+///
+/// # Panics
+/// When it is absent and `HIK_REQUIRE_SHARED` is set (to anything but `0`): `.ci/run` sets
+/// it, since CI always has ../shared, so that a missing directory fails the run instead of
+/// skipping a third of it.
 pub fn shared_or_skip(test: &str) -> Option<PathBuf> {
     let d = shared_dir();
     if d.is_none() {
-        skip(test, "../shared (reference vectors and robots) is absent; set HIK_SHARED_DIR");
+        let why = "../shared (reference vectors and robots) is absent; set HIK_SHARED_DIR";
+        let required = std::env::var_os("HIK_REQUIRE_SHARED").is_some_and(|v| v != "0");
+        assert!(!required, "{test}: {why} (HIK_REQUIRE_SHARED is set)");
+        skip(test, why);
     }
     d
 }
@@ -79,7 +87,7 @@ pub fn hikd() -> &'static Path {
 /// Path of the `hikctl` binary of the profile these tests were built with, built if needed.
 pub fn hikctl() -> &'static Path {
     static BIN: OnceLock<PathBuf> = OnceLock::new();
-    BIN.get_or_init(|| build_bin("hik-client", "hikctl"))
+    BIN.get_or_init(|| build_bin("hikctl", "hikctl"))
 }
 
 fn build_bin(package: &str, bin: &str) -> PathBuf {
@@ -115,8 +123,8 @@ pub struct TempDir(PathBuf);
 impl TempDir {
     /// Create one; `tag` goes into its name.
     pub fn new(tag: &str) -> Self {
-        static N: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
-        let n = N.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        static N: hik_daemon::sync::Counter = hik_daemon::sync::Counter::new();
+        let n = N.add(1);
         let p = std::env::temp_dir().join(format!("hik-test-{tag}-{}-{n}", std::process::id()));
         let _ = std::fs::remove_dir_all(&p);
         std::fs::create_dir_all(&p).expect("create temp dir");

@@ -6,7 +6,6 @@
 #![allow(clippy::print_stderr)]
 
 use std::process::{Child, Command as Process, Stdio};
-use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
@@ -15,6 +14,7 @@ use hik_client::{ClientError, Connection, shm};
 use hik_config::ConfigSource;
 use hik_daemon::collision::setup as collision_setup;
 use hik_daemon::solver::problems::SplitMix64;
+use hik_daemon::sync::{Counter, Flag};
 use nalgebra::{UnitQuaternion, Vector3};
 use shm::*;
 
@@ -29,8 +29,8 @@ const ANSWER_TIMEOUT: Duration = Duration::from_secs(10);
 const ANSWER_TIMEOUT_S: &str = "10";
 
 fn prefix(tag: &str) -> String {
-    static N: AtomicU32 = AtomicU32::new(0);
-    format!("hik-e2e-{tag}-{}-{}", std::process::id(), N.fetch_add(1, Ordering::Relaxed))
+    static N: Counter = Counter::new();
+    format!("hik-e2e-{tag}-{}-{}", std::process::id(), N.add(1))
 }
 
 /// A `hikd run` child process; killed on drop if still running.
@@ -171,9 +171,9 @@ struct Seen {
 
 #[derive(Default)]
 struct SimControl {
-    stop: AtomicBool,
-    paused: AtomicBool,
-    nan: AtomicBool,
+    stop: Flag,
+    paused: Flag,
+    nan: Flag,
 }
 
 /// The robot: applies commanded positions, publishes the joint state every millisecond.
@@ -203,7 +203,7 @@ impl Sim {
             let n = vmax.len();
             let mut q = vec![0.0; n];
             let mut seq = 0u64;
-            while !c2.stop.load(Ordering::Relaxed) {
+            while !c2.stop.is_raised() {
                 while let Some(c) = cmds.try_next().expect("receive command") {
                     let v = &c.velocity[..c.nv as usize];
                     let finite = v.iter().chain(&c.position[..n]).all(|x| x.is_finite());
@@ -224,13 +224,13 @@ impl Sim {
                         q.copy_from_slice(&c.position[..n]);
                     }
                 }
-                if !c2.paused.load(Ordering::Relaxed) {
+                if !c2.paused.is_raised() {
                     seq += 1;
                     let mut s = JointState::zeroed();
                     s.sequence = seq;
                     s.dof = n as u32;
                     s.position[..n].copy_from_slice(&q);
-                    if c2.nan.load(Ordering::Relaxed) {
+                    if c2.nan.is_raised() {
                         s.position[3] = f64::NAN;
                     }
                     state_pub.send(&s).expect("publish state");
@@ -253,7 +253,7 @@ impl Sim {
 
 impl Drop for Sim {
     fn drop(&mut self) {
-        self.ctl.stop.store(true, Ordering::Relaxed);
+        self.ctl.stop.set(true);
         if let Some(t) = self.thread.take() {
             let _ = t.join();
         }
@@ -533,9 +533,9 @@ fn the_daemon_moves_the_robot_refuses_bad_input_and_holds_on_stale_state() {
 
     // A NaN joint state: the command holds, finite, flagged; valid state resumes.
     let mark = sim.mark();
-    sim.ctl.nan.store(true, Ordering::Relaxed);
+    sim.ctl.nan.set(true);
     std::thread::sleep(Duration::from_millis(30));
-    sim.ctl.nan.store(false, Ordering::Relaxed);
+    sim.ctl.nan.set(false);
     let st = wait_status(&status, Duration::from_secs(5), "resumed after NaN", |s| {
         s.invalid_states > 0 && s.flags & CMD_NOT_OK == 0
     });
@@ -552,10 +552,10 @@ fn the_daemon_moves_the_robot_refuses_bad_input_and_holds_on_stale_state() {
     // Stop publishing: hold within 3 periods (by the daemon's cycle counter), then resume.
     let before = status.wait(Duration::from_secs(2)).unwrap();
     let mark = sim.mark();
-    sim.ctl.paused.store(true, Ordering::Relaxed);
+    sim.ctl.paused.set(true);
     std::thread::sleep(Duration::from_millis(50));
     let last = *sim.last_seq.lock().unwrap();
-    sim.ctl.paused.store(false, Ordering::Relaxed);
+    sim.ctl.paused.set(false);
     let after = wait_status(&status, Duration::from_secs(5), "resumed after pause", |s| {
         s.cycle > before.cycle + 100 && s.flags & CMD_NOT_OK == 0
     });
@@ -1378,7 +1378,7 @@ fn a_stuck_client_flooding_requests_disturbs_neither_the_others_nor_the_cycle() 
     // The stuck client: its own node and port, requests as fast as iceoryx2 takes them, the
     // answers never read (the pending ones held until iceoryx2 refuses another send, then the
     // oldest dropped unread).
-    let stop = Arc::new(AtomicBool::new(false));
+    let stop = Arc::new(Flag::new());
     let flood = {
         let (stop, name) = (stop.clone(), service_name(&prefix, ROBOT, Channel::Tasks));
         std::thread::spawn(move || {
@@ -1393,7 +1393,7 @@ fn a_stuck_client_flooding_requests_disturbs_neither_the_others_nor_the_cycle() 
                 .expect("tasks service");
             let client = svc.client_builder().create().expect("client");
             let (mut held, mut sent, mut refused) = (Vec::new(), 0u64, 0u64);
-            while !stop.load(Ordering::Relaxed) {
+            while !stop.is_raised() {
                 let mut req = TaskRequest::new(TaskOp::Push, 0xdead);
                 req.spec.kind = 999; // refused (BadKind) if it were ever read
                 match client.send_copy(req) {
@@ -1420,7 +1420,7 @@ fn a_stuck_client_flooding_requests_disturbs_neither_the_others_nor_the_cycle() 
     let s2 = skipped();
     let flood_answers = ask(Instant::now() + window);
     let s3 = skipped();
-    stop.store(true, Ordering::Relaxed);
+    stop.raise();
     let (sent, refused, held) = flood.join().expect("flood thread");
     eprintln!(
         "stuck client: {sent} requests sent, {refused} sends refused by iceoryx2, {held} held; \

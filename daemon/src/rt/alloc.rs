@@ -9,13 +9,14 @@
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
-use std::sync::atomic::{AtomicU64, Ordering};
+
+use hik_daemon::sync::Counter;
 
 thread_local! {
     static COUNTED: Cell<bool> = const { Cell::new(false) };
 }
 
-static CYCLE_ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
+static CYCLE_ALLOCATIONS: Counter = Counter::new();
 
 /// The system allocator with the cycle thread's counter.
 pub struct Counting;
@@ -23,7 +24,7 @@ pub struct Counting;
 fn note() {
     // `try_with`: during thread teardown the slot may be gone; nothing is counted then.
     if COUNTED.try_with(Cell::get).unwrap_or(false) {
-        CYCLE_ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        CYCLE_ALLOCATIONS.add(1);
     }
 }
 
@@ -59,5 +60,5 @@ pub fn count_this_thread() {
 
 /// Allocations of the counted thread so far.
 pub fn cycle_allocations() -> u64 {
-    CYCLE_ALLOCATIONS.load(Ordering::Relaxed)
+    CYCLE_ALLOCATIONS.get()
 }

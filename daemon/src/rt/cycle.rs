@@ -5,9 +5,9 @@
 //! logging thread).
 
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 
 use hik_daemon::control::{ClientTask, Cycle, Replaced};
+use hik_daemon::sync::{Counter, Flag, Published};
 use hik_shm_types::{
     CMD_HOLD, CMD_INVALID_INPUT, CMD_STALE_INPUT, Channel, Command, RT_COMMANDING, Status,
 };
@@ -89,20 +89,20 @@ pub enum RtEvent {
     },
 }
 
-/// State shared between the threads (atomics only).
+/// State shared between the threads (atomics only, `hik_daemon::sync`).
 pub struct Shared {
     /// Set by the service thread to end the loop.
-    pub stop: AtomicBool,
+    pub stop: Flag,
     /// Set by the service thread to begin the stop ramp ([`Cycle::begin_stop`]).
-    pub brake: AtomicBool,
+    pub brake: Flag,
     /// Set by the cycle thread once the stop ramp has reached zero velocity.
-    pub stopped: AtomicBool,
+    pub stopped: Flag,
     /// The cycle counter, advanced every period (the watchdog looks at it).
-    pub heartbeat: AtomicU64,
+    pub heartbeat: Published,
     /// Task requests answered with an error (service thread → status).
-    pub rejected_requests: AtomicU64,
+    pub rejected_requests: Counter,
     /// Tasks popped because their client was gone.
-    pub expired_tasks: AtomicU64,
+    pub expired_tasks: Counter,
 }
 
 /// Everything the cycle thread needs.
@@ -209,7 +209,7 @@ pub fn run(mut s: CycleSetup, started: std::sync::mpsc::Sender<Startup>) -> Opti
     let mut conn = Connections::new(&ports);
     let mut steady_allocations: u64 = 0;
     let mut connection_allocations: u64 = 0;
-    while !s.shared.stop.load(Ordering::Relaxed) {
+    while !s.shared.stop.is_raised() {
         sleep_until(next);
         let wake = now_ns();
         let now_s = wake as f64 * 1e-9;
@@ -274,13 +274,13 @@ pub fn run(mut s: CycleSetup, started: std::sync::mpsc::Sender<Startup>) -> Opti
         conn.end(&ports, op);
         part("joint state");
         // The step and the command (the stop ramp once the service thread asks for it).
-        if s.shared.brake.load(Ordering::Relaxed) {
+        if s.shared.brake.is_raised() {
             s.cycle.begin_stop();
         }
         let t_step = now_ns();
         let has_command = s.cycle.step(cycle, now_s, overrun_pending, &mut cmd);
         if s.cycle.stopped() {
-            s.shared.stopped.store(true, Ordering::Relaxed);
+            s.shared.stopped.raise();
         }
         let t_stepped = now_ns();
         part("step");
@@ -319,8 +319,8 @@ pub fn run(mut s: CycleSetup, started: std::sync::mpsc::Sender<Startup>) -> Opti
             status.cycle = cycle;
             status.overruns = overruns;
             status.skipped_periods = skipped;
-            status.rejected_requests = s.shared.rejected_requests.load(Ordering::Relaxed);
-            status.expired_tasks = s.shared.expired_tasks.load(Ordering::Relaxed);
+            status.rejected_requests = s.shared.rejected_requests.get();
+            status.expired_tasks = s.shared.expired_tasks.get();
             status.cycle_allocations = steady_allocations;
             status.connection_allocations = connection_allocations;
             status.runtime = runtime | if commanding { RT_COMMANDING } else { 0 };
@@ -344,7 +344,7 @@ pub fn run(mut s: CycleSetup, started: std::sync::mpsc::Sender<Startup>) -> Opti
                 let _ = s.events.push(RtEvent::Allocated { cycle, part, count });
             }
         }
-        s.shared.heartbeat.store(cycle + 1, Ordering::Release);
+        s.shared.heartbeat.publish(cycle + 1);
         let end = now_ns();
         // Timing of this cycle.
         let compute = end.saturating_sub(wake);

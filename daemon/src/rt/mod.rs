@@ -15,12 +15,12 @@ mod timing;
 
 use std::process::ExitCode;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 use hik_config::ConfigSource;
 use hik_daemon::control::{ClientTask, Controller, Cycle};
 use hik_daemon::setup;
+use hik_daemon::sync::{Counter, Flag, Published, SignalFlag};
 use tracing::{error, info, warn};
 
 use cycle::{Change, CycleSetup, RtEvent, Shared};
@@ -74,7 +74,7 @@ pub fn run(opts: &RunOptions) -> ExitCode {
     }
 }
 
-fn run_inner(opts: &RunOptions, stop: &Arc<AtomicBool>) -> Result<(), String> {
+fn run_inner(opts: &RunOptions, stop: &SignalFlag) -> Result<(), String> {
     let source = ConfigSource::parse(&opts.config);
     let mut robot = setup::load(&source).map_err(|e| format!("{e}"))?;
     if let Some(rate) = opts.rate_hz {
@@ -132,12 +132,12 @@ fn run_inner(opts: &RunOptions, stop: &Arc<AtomicBool>) -> Result<(), String> {
     let (return_tx, mut return_rx) = rtrb::RingBuffer::<ClientTask>::new(2 * CHANGES);
     let (event_tx, mut event_rx) = rtrb::RingBuffer::<RtEvent>::new(EVENTS);
     let shared = Arc::new(Shared {
-        stop: AtomicBool::new(false),
-        brake: AtomicBool::new(false),
-        stopped: AtomicBool::new(false),
-        heartbeat: AtomicU64::new(0),
-        rejected_requests: AtomicU64::new(0),
-        expired_tasks: AtomicU64::new(0),
+        stop: Flag::new(),
+        brake: Flag::new(),
+        stopped: Flag::new(),
+        heartbeat: Published::new(),
+        rejected_requests: Counter::new(),
+        expired_tasks: Counter::new(),
     });
     let period_ns = (1e9 / rate).round() as u64;
     let setup = CycleSetup {
@@ -179,7 +179,7 @@ fn run_inner(opts: &RunOptions, stop: &Arc<AtomicBool>) -> Result<(), String> {
     let server = match server {
         Ok(s) => s,
         Err(e) => {
-            shared.stop.store(true, Ordering::Relaxed);
+            shared.stop.raise();
             let _ = handle.join();
             return Err(e.to_string());
         }
@@ -218,7 +218,7 @@ fn run_inner(opts: &RunOptions, stop: &Arc<AtomicBool>) -> Result<(), String> {
     let mut last_overrun_log = Instant::now() - Duration::from_secs(10);
     let mut overruns_unlogged = 0u64;
     let mut failure = None;
-    while !stop.load(Ordering::Relaxed) && deadline.is_none_or(|d| Instant::now() < d) {
+    while !stop.is_raised() && deadline.is_none_or(|d| Instant::now() < d) {
         // Liveness of the task clients (their owner nodes), then the tasks of those gone.
         if let Some(timeout) = client_timeout
             && last_liveness.elapsed() >= LIVENESS_EVERY
@@ -231,7 +231,7 @@ fn run_inner(opts: &RunOptions, stop: &Arc<AtomicBool>) -> Result<(), String> {
             book.expire(Instant::now(), timeout, &mut |c| change_tx.push(c).is_ok(), &mut expired);
             for e in expired.drain(..) {
                 warn!(task = e.task, owner = e.owner, "task popped: its client is gone");
-                shared.expired_tasks.fetch_add(1, Ordering::Relaxed);
+                shared.expired_tasks.add(1);
             }
             last_liveness = Instant::now();
         }
@@ -313,7 +313,7 @@ fn run_inner(opts: &RunOptions, stop: &Arc<AtomicBool>) -> Result<(), String> {
             }
         }
         // Readiness and watchdog: only while the cycle counter advances.
-        let beat = shared.heartbeat.load(Ordering::Acquire);
+        let beat = shared.heartbeat.latest();
         if !ready && beat > 0 {
             ready = true;
             system::notify(&[
@@ -346,19 +346,19 @@ fn run_inner(opts: &RunOptions, stop: &Arc<AtomicBool>) -> Result<(), String> {
     // the loop ends once it is at zero, or after `daemon.stop-timeout-s`.
     let stop_timeout = robot.config.daemon.stop_timeout;
     info!("stopping: braking to zero (at most {:.3} s)", stop_timeout.as_secs_f64());
-    shared.brake.store(true, Ordering::Relaxed);
+    shared.brake.raise();
     let t_stop = Instant::now();
     while failure.is_none()
-        && !shared.stopped.load(Ordering::Relaxed)
+        && !shared.stopped.is_raised()
         && !handle.is_finished()
         && t_stop.elapsed() < stop_timeout
     {
         std::thread::sleep(Duration::from_millis(1));
     }
-    if !shared.stopped.load(Ordering::Relaxed) && failure.is_none() {
+    if !shared.stopped.is_raised() && failure.is_none() {
         warn!("the stop ramp did not reach zero within {:.3} s", stop_timeout.as_secs_f64());
     }
-    shared.stop.store(true, Ordering::Relaxed);
+    shared.stop.raise();
     match handle.join() {
         Err(_) => failure = Some("the cycle thread panicked".to_owned()),
         Ok(Some(report)) => {
@@ -398,7 +398,7 @@ fn answer(
 ) {
     let resp = book.handle(active, &mut |c| change_tx.push(c).is_ok());
     if resp.code != 0 {
-        shared.rejected_requests.fetch_add(1, Ordering::Relaxed);
+        shared.rejected_requests.add(1);
     }
     if let Err(e) = active.send_copy(resp) {
         undelivered.count += 1;

@@ -2,9 +2,7 @@
 //! prefaulting, signals, systemd notification. Each function reports what it could not do
 //! instead of failing: without the privileges the daemon runs, with one clear warning.
 
-use std::sync::Arc;
-use std::sync::atomic::AtomicBool;
-
+use hik_daemon::sync::SignalFlag;
 use hik_shm_types::{RT_FIFO, RT_MEMORY_LOCKED, RT_PINNED};
 
 /// mlockall(MCL_CURRENT | MCL_FUTURE).
@@ -79,12 +77,8 @@ pub fn prefault_stack() {
 ///
 /// # Errors
 /// If the handlers cannot be installed.
-pub fn stop_flag() -> std::io::Result<Arc<AtomicBool>> {
-    let stop = Arc::new(AtomicBool::new(false));
-    for sig in [signal_hook::consts::SIGTERM, signal_hook::consts::SIGINT] {
-        signal_hook::flag::register(sig, Arc::clone(&stop))?;
-    }
-    Ok(stop)
+pub fn stop_flag() -> std::io::Result<SignalFlag> {
+    SignalFlag::on(&[signal_hook::consts::SIGTERM, signal_hook::consts::SIGINT])
 }
 
 /// systemd notification (no-op outside systemd: `NOTIFY_SOCKET` unset).

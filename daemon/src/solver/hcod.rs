@@ -5,18 +5,18 @@ const NONE: u32 = u32::MAX;
 /// Diagnostic trace of the active-set search (feature `solver-trace`, switched on at run time
 /// with [`set_trace`]); compiled out otherwise.
 #[cfg(feature = "solver-trace")]
-static TRACE: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+static TRACE: crate::sync::Flag = crate::sync::Flag::new();
 
 /// Switch the search trace on stderr on or off (feature `solver-trace`).
 #[cfg(feature = "solver-trace")]
 pub fn set_trace(on: bool) {
-    TRACE.store(on, std::sync::atomic::Ordering::Relaxed);
+    TRACE.set(on);
 }
 
 macro_rules! trace {
     ($($t:tt)*) => {
         #[cfg(feature = "solver-trace")]
-        if TRACE.load(std::sync::atomic::Ordering::Relaxed) {
+        if TRACE.is_raised() {
             eprintln!($($t)*);
         }
     };

@@ -9,11 +9,11 @@ use std::fmt::Write as _;
 use std::path::PathBuf;
 use std::process::Command as Process;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 use hik_client::shm::{ObstacleMsg, ObstacleSet, ResultCode, ShapeCode};
 use hik_client::{ClientError, Task};
+use hik_daemon::sync::{Counter, Flag};
 
 use crate::bench::{connect, err, hikd_beside, hist, robot, start_daemon};
 
@@ -54,7 +54,7 @@ pub fn run(a: &SoakArgs) -> Result<(), ClientError> {
     std::fs::create_dir_all(&a.out).map_err(io)?;
     let hikd = hikd_beside()?;
     // The embedded default robot, as shipped.
-    let r = hik_client::builtin::ROBOTS
+    let r = hik_config::builtin::ROBOTS
         .iter()
         .find(|r| r.name == "reem-like")
         .ok_or_else(|| err("no builtin reem-like"))?;
@@ -81,8 +81,8 @@ pub fn run(a: &SoakArgs) -> Result<(), ClientError> {
     let (conn, tasks, status) = connect(&prefix, &name, 0x50a4)?;
     let obstacles = conn.obstacle_publisher()?;
 
-    let stop = Arc::new(AtomicBool::new(false));
-    let bad = Arc::new(AtomicU64::new(0));
+    let stop = Arc::new(Flag::new());
+    let bad = Arc::new(Counter::new());
     let lat = Arc::new(std::sync::Mutex::new(hist()));
     let sim = {
         let (stop, lat, prefix, rate, name, q0, bad, drive) = (
@@ -210,7 +210,7 @@ pub fn run(a: &SoakArgs) -> Result<(), ClientError> {
         std::thread::sleep(Duration::from_millis(10));
     }
     eprintln!();
-    stop.store(true, Ordering::Relaxed);
+    stop.raise();
     let sim_result = sim.join().map_err(|_| err("the simulated robot panicked"))?;
     drop(tasks);
     drop(status);
@@ -230,7 +230,7 @@ pub fn run(a: &SoakArgs) -> Result<(), ClientError> {
     let u = |k: &str| doc[k].as_u64().unwrap_or(u64::MAX);
     let (cycles, cycle_alloc, conn_alloc) =
         (u("cycles"), u("cycle_allocations"), u("connection_allocations"));
-    let nonfinite = bad.load(Ordering::Relaxed);
+    let nonfinite = bad.get();
     let rss0 = rss0.unwrap_or(0);
     let mut checks: Vec<(String, bool)> = vec![
         (format!("hikd stopped cleanly ({exit})"), exit.success()),

@@ -6,11 +6,11 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command as Process, Stdio};
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use hik_client::shm::{JointState, ObstacleMsg, ObstacleSet, RT_COMMANDING, ShapeCode, Status};
 use hik_client::{ClientError, Connection, Task};
+use hik_daemon::sync::Flag;
 
 /// Options of the demo.
 pub struct DemoArgs {
@@ -123,7 +123,7 @@ pub fn run(a: &DemoArgs) -> Result<(), ClientError> {
         }
     };
     // The simulator, in this process.
-    let stop = Arc::new(AtomicBool::new(false));
+    let stop = Arc::new(Flag::new());
     let sim = {
         let (stop, prefix) = (stop.clone(), prefix.clone());
         let drive = a.drive;
@@ -184,7 +184,7 @@ pub fn run(a: &DemoArgs) -> Result<(), ClientError> {
             });
             if last_view.elapsed() >= Duration::from_millis(if a.live { 250 } else { 1000 }) {
                 if a.live {
-                    print!("\x1b[2J\x1b[H{}", crate::render(&prefix, robot, &s));
+                    print!("\x1b[2J\x1b[H{}", crate::status::render(&prefix, robot, &s));
                     println!(
                         "\ndemo: {t:.1} / {:.0} s — both hands sweep around the torso, a sphere crosses in front",
                         a.duration
@@ -207,7 +207,7 @@ pub fn run(a: &DemoArgs) -> Result<(), ClientError> {
     for id in [left, right, gaze] {
         let _ = tasks.pop(id);
     }
-    stop.store(true, Ordering::Relaxed);
+    stop.raise();
     let check = sim.join().map_err(|_| err("the simulated robot panicked"))??;
     let last = last.ok_or_else(|| err("no status received"))?;
     let summary = report(&a.out, &samples, &last, &check, a.drive)?;
@@ -223,7 +223,7 @@ fn simulate(
     prefix: &str,
     robot: &str,
     drive: hik_daemon::offline::drive::DriveModel,
-    stop: &AtomicBool,
+    stop: &Flag,
 ) -> Result<crate::bench::CommandCheck, ClientError> {
     let model = hik_daemon::setup::load(&hik_config::ConfigSource::parse("builtin:reem-like"))
         .map_err(|e| err(e.to_string()))?;
@@ -242,7 +242,7 @@ fn simulate(
     let mut check = crate::bench::CommandCheck::new(&limits, dt);
     let mut seq = 0;
     let mut next = Instant::now();
-    while !stop.load(Ordering::Relaxed) {
+    while !stop.is_raised() {
         while let Some(cmd) = cmds.try_next()? {
             check.record(&cmd);
             if cmd.dof as usize == n {

@@ -8,7 +8,6 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command as Process, Stdio};
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
@@ -16,6 +15,7 @@ use hdrhistogram::Histogram;
 use hik_client::shm::{CMD_OVERRUN, Command, JointState, RT_FIFO};
 use hik_client::{ClientError, Connection, Task};
 use hik_daemon::offline::drive::{Drive, DriveModel};
+use hik_daemon::sync::{Counter, Flag};
 use nix::sys::time::TimeSpec;
 use nix::time::{ClockId, ClockNanosleepFlags, clock_gettime, clock_nanosleep};
 
@@ -70,12 +70,12 @@ fn set_fifo(priority: u8) -> bool {
 }
 
 /// The baseline: sleep to absolute deadlines, record the wake-up latency \[ns\].
-fn baseline(rate: f64, priority: u8, stop: &AtomicBool) -> (Histogram<u64>, bool) {
+fn baseline(rate: f64, priority: u8, stop: &Flag) -> (Histogram<u64>, bool) {
     let fifo = set_fifo(priority);
     let mut h = hist();
     let period = (1e9 / rate) as u64;
     let mut next = now_ns() + period;
-    while !stop.load(Ordering::Relaxed) {
+    while !stop.is_raised() {
         let ts = TimeSpec::from(Duration::from_nanos(next));
         while let Err(nix::errno::Errno::EINTR) =
             clock_nanosleep(ClockId::CLOCK_MONOTONIC, ClockNanosleepFlags::TIMER_ABSTIME, &ts)
@@ -102,9 +102,9 @@ pub(crate) fn robot(
     rate: f64,
     drive: DriveModel,
     limits: &[(f64, f64, f64)],
-    stop: &AtomicBool,
+    stop: &Flag,
     lat: &Mutex<Histogram<u64>>,
-    bad: &AtomicU64,
+    bad: &Counter,
 ) -> Result<CommandCheck, ClientError> {
     let n = initial.len();
     let c = Connection::open(prefix, name)?;
@@ -120,7 +120,7 @@ pub(crate) fn robot(
     let mut seq = 0u64;
     let period = Duration::from_secs_f64(dt);
     let mut next = Instant::now();
-    while !stop.load(Ordering::Relaxed) {
+    while !stop.is_raised() {
         drain(&cmds, seq, &mut sent_log, &mut v, lat, bad, &mut check)?;
         joints.step(&v, &mut q);
         seq += 1;
@@ -322,7 +322,7 @@ fn drain(
     log: &mut SentLog,
     v: &mut [f64],
     lat: &Mutex<Histogram<u64>>,
-    bad: &AtomicU64,
+    bad: &Counter,
     check: &mut CommandCheck,
 ) -> Result<(), ClientError> {
     while let Some(cmd) = cmds.try_next()? {
@@ -330,7 +330,7 @@ fn drain(
         let (nv, dof) =
             ((cmd.nv as usize).min(cmd.velocity.len()), (cmd.dof as usize).min(cmd.position.len()));
         if !(cmd.velocity[..nv].iter().chain(&cmd.position[..dof]).all(|x| x.is_finite())) {
-            bad.fetch_add(1, Ordering::Relaxed);
+            bad.add(1);
         }
         let s = cmd.state_sequence as usize % log.sent.len();
         if cmd.state_sequence > 0 && !log.answered[s] && cmd.state_sequence + 4000 > seq {
@@ -353,7 +353,7 @@ fn write_config(a: &BenchArgs, dir: &Path) -> Result<PathBuf, ClientError> {
     std::fs::create_dir_all(dir).map_err(io)?;
     match a.robot.as_str() {
         "reem-like" => {
-            let r = hik_client::builtin::ROBOTS
+            let r = hik_config::builtin::ROBOTS
                 .iter()
                 .find(|r| r.name == "reem-like")
                 .ok_or_else(|| err("no builtin reem-like"))?;
@@ -525,9 +525,9 @@ pub fn run(a: &BenchArgs) -> Result<(), ClientError> {
     let mut daemon =
         start_daemon(&hikd, &config, &name, &prefix, a.rate, a.priority, &report, log)?;
     let (_conn, tasks, status) = connect(&prefix, &name, 0xbe4c)?;
-    let stop = Arc::new(AtomicBool::new(false));
+    let stop = Arc::new(Flag::new());
     let lat = Arc::new(Mutex::new(hist()));
-    let bad = Arc::new(AtomicU64::new(0));
+    let bad = Arc::new(Counter::new());
     let sim = {
         let (stop, lat, prefix, r, name, q0, bad, drive, limits) = (
             stop.clone(),
@@ -550,7 +550,7 @@ pub fn run(a: &BenchArgs) -> Result<(), ClientError> {
         let stop = stop.clone();
         std::thread::spawn(move || {
             let mut x = 1u64;
-            while !stop.load(Ordering::Relaxed) {
+            while !stop.is_raised() {
                 for _ in 0..10_000 {
                     x = x.wrapping_mul(6364136223846793005).wrapping_add(1);
                 }
@@ -608,7 +608,7 @@ pub fn run(a: &BenchArgs) -> Result<(), ClientError> {
         std::thread::sleep(Duration::from_millis(20));
     }
     eprintln!();
-    stop.store(true, Ordering::Relaxed);
+    stop.raise();
     let check = sim.join().map_err(|_| err("the simulated robot panicked"))??;
     let (base_h, base_fifo) = base.join().map_err(|_| err("the baseline thread panicked"))?;
     if let Some(l) = load {
