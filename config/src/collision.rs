@@ -55,12 +55,13 @@ pub struct CollisionSection {
 
 impl Default for CollisionSection {
     fn default() -> Self {
+        let d = DamperValues::default();
         Self {
-            safety_distance: 0.03,
-            influence_distance: 0.10,
-            approach_speed: 1.0,
-            max_separation_speed: 0.5,
-            hysteresis: 0.01,
+            safety_distance: d.safety_distance,
+            influence_distance: d.influence_distance,
+            approach_speed: d.approach_speed,
+            max_separation_speed: d.max_separation_speed,
+            hysteresis: d.hysteresis,
             max_rows: 32,
             max_obstacles: 8,
             matrix: None,
@@ -113,6 +114,21 @@ pub struct DamperValues {
     pub max_separation_speed: f64,
     /// Hysteresis \[m\].
     pub hysteresis: f64,
+}
+
+impl Default for DamperValues {
+    /// The defaults of `[collision]`: the 2014 distances (d_s = 0.03 m, d_i = 0.10 m) and
+    /// ξ = 1 m/s (the 2014 value on the robot; λ = ξ / (d_i − d_s) ≈ 14 s⁻¹, a 70 ms time
+    /// constant), a separation cap of 0.5 m/s and a hysteresis of 0.01 m.
+    fn default() -> Self {
+        Self {
+            safety_distance: 0.03,
+            influence_distance: 0.10,
+            approach_speed: 1.0,
+            max_separation_speed: 0.5,
+            hysteresis: 0.01,
+        }
+    }
 }
 
 /// A resolved per-group override (link indices into [`crate::RobotFacts::links`]).

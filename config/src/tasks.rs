@@ -34,40 +34,21 @@ use hik_shm_types::{
 };
 use serde::Deserialize;
 
-/// Kinds of a configured task.
+/// The kind of a configured task, by its name ([`TaskKindCode::name`]: `position`,
+/// `orientation`, `pose`, `relative-pose`, `gaze`, `center-of-mass`, `support-polygon`,
+/// `posture`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum TaskKindName {
-    /// A point's position.
-    Position,
-    /// A link's orientation.
-    Orientation,
-    /// A point's position and its link's orientation.
-    Pose,
-    /// A point's pose relative to another link.
-    RelativePose,
-    /// An axis pointing at a point.
-    Gaze,
-    /// The centre of mass.
-    CenterOfMass,
-    /// The centre of mass inside a support polygon.
-    SupportPolygon,
-    /// Joint positions.
-    Posture,
-}
+#[serde(try_from = "String")]
+pub struct TaskKindName(pub TaskKindCode);
 
-impl TaskKindName {
-    fn code(self) -> TaskKindCode {
-        match self {
-            Self::Position => TaskKindCode::Position,
-            Self::Orientation => TaskKindCode::Orientation,
-            Self::Pose => TaskKindCode::Pose,
-            Self::RelativePose => TaskKindCode::RelativePose,
-            Self::Gaze => TaskKindCode::Gaze,
-            Self::CenterOfMass => TaskKindCode::CenterOfMass,
-            Self::SupportPolygon => TaskKindCode::SupportPolygon,
-            Self::Posture => TaskKindCode::Posture,
-        }
+impl TryFrom<String> for TaskKindName {
+    type Error = String;
+
+    fn try_from(s: String) -> Result<Self, String> {
+        TaskKindCode::from_name(&s).map(Self).ok_or_else(|| {
+            let names: Vec<&str> = TaskKindCode::ALL.iter().map(|k| k.name()).collect();
+            format!("unknown task kind `{s}`, expected one of {}", names.join(", "))
+        })
     }
 }
 
@@ -172,7 +153,7 @@ pub fn entry_spec(
 ) -> Result<TaskSpec, EntryError> {
     use crate::ConfigErrorKind as K;
     let mut s = TaskSpec::zeroed();
-    s.kind = e.kind.code() as u32;
+    s.kind = e.kind.0 as u32;
     if e.level as usize >= MAX_CLIENT_LEVELS {
         return Err(EntryError {
             key: "level",
@@ -197,11 +178,11 @@ pub fn entry_spec(
         None => Ok([0; hik_shm_types::NAME_LEN]),
     };
     let framed = !matches!(
-        e.kind,
-        TaskKindName::CenterOfMass | TaskKindName::SupportPolygon | TaskKindName::Posture
+        e.kind.0,
+        TaskKindCode::CenterOfMass | TaskKindCode::SupportPolygon | TaskKindCode::Posture
     );
     s.frame = name("frame", &e.frame, framed)?;
-    s.frame2 = name("frame2", &e.frame2, e.kind == TaskKindName::RelativePose)?;
+    s.frame2 = name("frame2", &e.frame2, e.kind.0 == TaskKindCode::RelativePose)?;
     s.point = e.point;
     s.position = e.position;
     s.orientation = e.orientation;

@@ -14,11 +14,11 @@ use std::hint::black_box;
 use std::path::PathBuf;
 
 use hik_config::ConfigSource;
-use hik_daemon::collision::matrix::{MatrixOptions, generate};
 use hik_daemon::collision::{
     Capsule, CollisionModel, DamperParams, Obstacle, SelfPair, Shape, capsule_distance,
-    obstacle_distance, setup,
+    obstacle_distance,
 };
+use hik_daemon::offline::matrix::{MatrixOptions, generate};
 use hik_daemon::setup::LoadedRobot;
 use nalgebra::{IsometryMatrix3, Vector3};
 
@@ -66,7 +66,12 @@ fn talos() -> Option<(LoadedRobot, Vec<SelfPair>)> {
         &MatrixOptions { samples: 0, seed: 1, srdf: Some((srdf, "talos.srdf".into())) },
     )
     .expect("matrix");
-    let pairs = setup::self_pairs(&robot, Some((&m.file, "generated"))).expect("pairs");
+    let pairs = robot
+        .self_pairs(
+            &hik_daemon::setup::matrix_exclusions(&robot.description, &m.file, "generated")
+                .expect("the generated matrix names the robot's links"),
+        )
+        .expect("pairs");
     let _ = std::fs::remove_dir_all(&dir);
     Some((robot, pairs))
 }
@@ -89,7 +94,7 @@ fn run(
     }
     let mut kin = robot.kinematics.clone();
     kin.update(&q_inside(robot));
-    let mut m = CollisionModel::new(setup::bodies(robot), pairs, 0, DamperParams::default(), slots);
+    let mut m = CollisionModel::new(robot.bodies(), pairs, 0, DamperParams::default(), slots);
     let nv = kin.nv();
     let (mut rows, mut lo, mut hi) = (vec![0.0; slots * nv], vec![0.0; slots], vec![0.0; slots]);
     m.update(&kin);
@@ -104,8 +109,7 @@ fn run(
 #[divan::bench]
 fn reem_like_22_pairs(bencher: divan::Bencher<'_, '_>) {
     let r = hik_daemon::setup::load(&ConfigSource::parse("builtin:reem-like")).expect("loads");
-    let m = r.collision_matrix.as_ref().map(|(m, f)| (m, f.as_str()));
-    let pairs = setup::self_pairs(&r, m).expect("pairs");
+    let pairs = r.self_pairs(&r.matrix_exclusions).expect("pairs");
     run(bencher, &r, pairs, usize::MAX, (false, false));
 }
 
@@ -113,8 +117,7 @@ fn reem_like_22_pairs(bencher: divan::Bencher<'_, '_>) {
 #[divan::bench]
 fn reem_like_22_pairs_rows_all(bencher: divan::Bencher<'_, '_>) {
     let r = hik_daemon::setup::load(&ConfigSource::parse("builtin:reem-like")).expect("loads");
-    let m = r.collision_matrix.as_ref().map(|(m, f)| (m, f.as_str()));
-    let pairs = setup::self_pairs(&r, m).expect("pairs");
+    let pairs = r.self_pairs(&r.matrix_exclusions).expect("pairs");
     run(bencher, &r, pairs, usize::MAX, (true, true));
 }
 
@@ -145,7 +148,7 @@ fn talos_112_pairs_rows_all(bencher: divan::Bencher<'_, '_>) {
 }
 
 fn capsules(n: usize) -> Vec<(Capsule, Capsule)> {
-    let mut r = hik_daemon::solver::problems::SplitMix64::new(5);
+    let mut r = hik_daemon::rng::SplitMix64::new(5);
     let mut v = || Vector3::new(r.uniform(-1.0, 1.0), r.uniform(-1.0, 1.0), r.uniform(-1.0, 1.0));
     (0..n).map(|_| (Capsule::new(v(), v(), 0.1), Capsule::new(v(), v(), 0.05))).collect()
 }

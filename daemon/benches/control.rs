@@ -6,7 +6,7 @@
 use std::hint::black_box;
 
 use hik_config::ConfigSource;
-use hik_daemon::collision::{Obstacle, Shape, setup};
+use hik_daemon::collision::{Obstacle, Shape};
 use hik_daemon::control::Controller;
 use hik_daemon::tasks::{Bounds, Target, Task, TaskKind};
 use nalgebra::{IsometryMatrix3, Vector3};
@@ -20,8 +20,8 @@ fn main() {
 fn reem_like_step(bencher: divan::Bencher<'_, '_>) {
     let robot = hik_daemon::setup::load(&ConfigSource::parse("builtin:reem-like")).expect("loads");
     let (nq, nv) = (robot.kinematics.nq(), robot.kinematics.nv());
-    let model = setup::model(&robot).expect("collision model");
-    let mut c = Controller::new(&robot, model, 8, vec![0.0; nq], 1.0);
+    let model = robot.collision_model().expect("collision model");
+    let mut c = Controller::new(&robot.kinematics, &robot.config, model, 8, vec![0.0; nq], 1.0);
     let hand = c.kinematics().link_id("arm_right_7_link").expect("link");
     c.push(
         0,

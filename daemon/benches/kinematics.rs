@@ -10,7 +10,7 @@ use std::path::PathBuf;
 
 use hik_config::ConfigSource;
 use hik_config::file::MimicMode;
-use hik_daemon::model::{Kinematics, LinkId, ModelSpec, RobotDescription};
+use hik_daemon::model::{Kinematics, LinkId, ModelSpec};
 use nalgebra::{Matrix6xX, Vector3};
 
 fn main() {
@@ -54,7 +54,7 @@ fn builtin(name: &str, points_per_capsule: usize) -> Case {
 fn shared_talos() -> Option<Case> {
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .join("../../shared/robots/example-robot-data/talos_data/robots/talos_reduced.urdf");
-    let Ok(desc) = RobotDescription::from_file(&dir) else {
+    let Ok(desc) = hik_daemon::setup::read_urdf(&dir) else {
         eprintln!("skipping TALOS benchmarks: {} not found", dir.display());
         return None;
     };

@@ -27,11 +27,12 @@ use std::hint::black_box;
 use std::time::Instant;
 
 use hik_config::ConfigSource;
-use hik_daemon::collision::{DamperParams, setup};
-use hik_daemon::control::{ClientTask, Controller, Cycle, Replaced};
+use hik_daemon::collision::DamperParams;
+use hik_daemon::control::{ClientTask, Controller, Replaced};
 use hik_daemon::offline::drive::{Drive, DriveModel};
 use hik_daemon::setup::LoadedRobot;
 use hik_daemon::tasks::{Bounds, Target, Task, TaskKind};
+use hik_daemon::wire::Cycle;
 use hik_shm_types::{
     CMD_SOLVER_FALLBACK, Command, JointState, ObstacleMsg, ObstacleSet, ShapeCode,
 };
@@ -43,26 +44,32 @@ const WARM_UP: usize = 500;
 
 fn controller(robot: &LoadedRobot, wide: bool, damping: f64) -> Controller {
     let c = &robot.config.control;
-    let mut model = setup::model(robot).expect("collision model");
+    let mut model = robot.collision_model().expect("collision model");
     if wide {
         let w = DamperParams { influence_distance: 10.0, ..DamperParams::default() };
-        let matrix = robot.collision_matrix.as_ref().map(|(m, f)| (m, f.as_str()));
-        let mut pairs = setup::self_pairs(robot, matrix).expect("pairs");
+        let mut pairs = robot.self_pairs(&robot.matrix_exclusions).expect("pairs");
         for p in &mut pairs {
             p.params = w;
         }
         let cc = &robot.config.collision;
         model = hik_daemon::collision::CollisionModel::new(
-            setup::bodies(robot),
+            robot.bodies(),
             pairs,
             cc.max_obstacles,
             w,
             cc.max_rows,
         );
     }
-    let mut ctl =
-        Controller::new(robot, model, c.max_tasks, c.posture_reference.clone(), c.posture_gain);
+    let mut ctl = Controller::new(
+        &robot.kinematics,
+        &robot.config,
+        model,
+        c.max_tasks,
+        c.posture_reference.clone(),
+        c.posture_gain,
+    );
     ctl.set_task_damping(damping);
+    ctl.set_clock(hik_daemon::setup::monotonic_ns);
     ctl
 }
 

@@ -289,7 +289,7 @@ fn collision_matrix(
     seed: u64,
     out: Option<&std::path::Path>,
 ) -> ExitCode {
-    use hik_daemon::collision::matrix::{MatrixOptions, generate};
+    use hik_daemon::offline::matrix::{MatrixOptions, generate};
     let loaded = match hik_daemon::setup::load(&ConfigSource::parse(robot)) {
         Ok(l) => l,
         Err(e) => {

@@ -327,19 +327,40 @@ pub enum TaskKindCode {
 }
 
 impl TaskKindCode {
+    /// Every kind, in code order.
+    pub const ALL: [Self; 8] = [
+        Self::Position,
+        Self::Orientation,
+        Self::Pose,
+        Self::Posture,
+        Self::RelativePose,
+        Self::Gaze,
+        Self::CenterOfMass,
+        Self::SupportPolygon,
+    ];
+
     /// The kind of a wire code.
     pub fn from_u32(v: u32) -> Option<Self> {
-        Some(match v {
-            1 => Self::Position,
-            2 => Self::Orientation,
-            3 => Self::Pose,
-            4 => Self::Posture,
-            5 => Self::RelativePose,
-            6 => Self::Gaze,
-            7 => Self::CenterOfMass,
-            8 => Self::SupportPolygon,
-            _ => return None,
-        })
+        Self::ALL.into_iter().find(|k| *k as u32 == v)
+    }
+
+    /// The kind's name in configuration files (`kind = "..."`) and on `hikctl`'s command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Position => "position",
+            Self::Orientation => "orientation",
+            Self::Pose => "pose",
+            Self::Posture => "posture",
+            Self::RelativePose => "relative-pose",
+            Self::Gaze => "gaze",
+            Self::CenterOfMass => "center-of-mass",
+            Self::SupportPolygon => "support-polygon",
+        }
+    }
+
+    /// The kind of a [`name`](Self::name).
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|k| k.name() == name)
     }
 }
 

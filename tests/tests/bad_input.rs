@@ -2,7 +2,7 @@
 //!
 //! Fuzzing of what the daemon decodes from shared memory: arbitrary bytes as a joint state, an
 //! obstacle set and a task spec, through the same functions `hikd run` calls (`Cycle::
-//! on_joint_state`, `Cycle::on_obstacles`, `tasks::wire::task_from_spec` then the slot change,
+//! on_joint_state`, `Cycle::on_obstacles`, `wire::task_from_spec` then the slot change,
 //! then `Cycle::step`). Whatever the bytes: no panic, a result code or a counted refusal, and a
 //! command that is finite and within the joint limits.
 //!
@@ -19,10 +19,11 @@
 #![allow(unsafe_code)]
 
 use hik_config::ConfigSource;
-use hik_daemon::control::{ClientTask, Controller, Cycle, Replaced};
-use hik_daemon::solver::problems::SplitMix64;
+use hik_daemon::control::{ClientTask, Replaced};
+use hik_daemon::rng::SplitMix64;
 use hik_daemon::tasks::Target;
-use hik_daemon::tasks::wire::task_from_spec;
+use hik_daemon::wire::Cycle;
+use hik_daemon::wire::task_from_spec;
 use hik_shm_types::{
     Command, JointState, ObstacleMsg, ObstacleSet, ResultCode, ShapeCode, Status, TaskKindCode,
     TaskSpec, encode_name,
@@ -86,7 +87,7 @@ impl Rig {
         let nq = robot.kinematics.nq();
         let mut state = JointState::zeroed();
         state.dof = nq as u32;
-        let mut cycle = Cycle::new(Controller::from_robot(&robot).expect("controller"), 2);
+        let mut cycle = Cycle::new(robot.controller().expect("controller"), 2);
         cycle.warm_up(5);
         Self {
             cycle,
@@ -394,9 +395,10 @@ fn mutate(r: &mut SplitMix64, b: &[u8]) -> Vec<u8> {
 /// use does not panic (an STL's points go through the convex hull and the capsule fit).
 #[test]
 fn arbitrary_urdf_srdf_and_stl_files_give_an_error_or_a_usable_result() {
-    use hik_daemon::collision::fit::{hull, min_volume_capsule, read_stl};
-    use hik_daemon::collision::matrix::parse_srdf;
+    use hik_daemon::collision::fit::{hull, min_volume_capsule};
     use hik_daemon::model::RobotDescription;
+    use hik_daemon::offline::matrix::parse_srdf;
+    use hik_daemon::offline::meshes::read_stl;
     let urdf = std::fs::read(hik_tests::repo_root().join("config/robots/reem-like.urdf")).unwrap();
     let srdf =
         b"<robot name=\"r\"><disable_collisions link1=\"a\" link2=\"b\" reason=\"Adjacent\"/>\

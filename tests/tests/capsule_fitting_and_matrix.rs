@@ -5,9 +5,8 @@
 
 use std::path::Path;
 
-use hik_daemon::collision::fit::link_points;
 use hik_daemon::collision::segment_points;
-use hik_daemon::model::RobotDescription;
+use hik_daemon::offline::meshes::link_points;
 
 fn talos_urdf(shared: &Path) -> std::path::PathBuf {
     shared.join("robots/talos-upper-body/talos_description/urdf/talos_upper_body.urdf")
@@ -37,7 +36,7 @@ fn fitted_talos_capsules_contain_every_vertex() {
     assert!(o.status.success(), "fit-capsules: {}", stderr(&o));
     let text = std::fs::read_to_string(&out).expect("output");
     let cfg = hik_config::parse_str(&text, "caps.toml").expect("capsule entries parse as a config");
-    let desc = RobotDescription::from_file(&urdf).expect("URDF");
+    let desc = hik_daemon::setup::read_urdf(&urdf).expect("URDF");
     let dir_urdf = urdf.parent().expect("dir");
     let mut links = 0;
     let mut vertices = 0;
@@ -213,7 +212,7 @@ fn merged_hand_capsule_contains_the_fingers() {
     assert!(o.status.success(), "{}", stderr(&o));
     let cfg = hik_config::parse_str(&std::fs::read_to_string(&out).expect("out"), "caps.toml")
         .expect("parses");
-    let desc = RobotDescription::from_file(&urdf).expect("URDF");
+    let desc = hik_daemon::setup::read_urdf(&urdf).expect("URDF");
     let mut kin = Kinematics::new(&desc, &ModelSpec::all_movable(&desc, MimicMode::Coupled, false));
     kin.update(&vec![0.0; kin.nq()]);
     let base = kin.link_id("gripper_left_base_link").expect("link");

@@ -12,8 +12,7 @@ use std::time::{Duration, Instant};
 
 use hik_client::{ClientError, Connection, shm};
 use hik_config::ConfigSource;
-use hik_daemon::collision::setup as collision_setup;
-use hik_daemon::solver::problems::SplitMix64;
+use hik_daemon::rng::SplitMix64;
 use hik_daemon::sync::{Counter, Flag};
 use nalgebra::{UnitQuaternion, Vector3};
 use shm::*;
@@ -297,7 +296,7 @@ fn pose_spec(link: &str, point: [f64; 3], position: [f64; 3], orientation: [f64;
 fn reachable_target_of(config: &str, link: &str, point: [f64; 3]) -> ([f64; 3], [f64; 4]) {
     let robot = hik_daemon::setup::load(&ConfigSource::parse(config)).unwrap();
     let mut kin = robot.kinematics.clone();
-    let mut probe = collision_setup::model(&robot).unwrap();
+    let mut probe = robot.collision_model().unwrap();
     let hand = kin.link_id(link).unwrap();
     let mut r = SplitMix64::new(5);
     // The first configuration with every pair 0.15 m apart, else the most open of 2 000.

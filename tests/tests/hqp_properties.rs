@@ -15,7 +15,7 @@
 //! `HIK_PROPTEST_CASES` sets the number of problems per test (default 2000; the larger run in
 //! BENCHMARKS.md used 200 000), `HIK_PROPTEST_FIRST` the first case.
 
-use hik_daemon::solver::problems::SplitMix64;
+use hik_daemon::rng::SplitMix64;
 use hik_daemon::solver::{Capacity, Hqp, Settings, SolveStatus};
 use hik_tests::lexcheck::{self, Level};
 

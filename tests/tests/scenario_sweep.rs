@@ -15,7 +15,7 @@
 use std::fmt::Write as _;
 
 use hik_daemon::offline::simulate::{self, CROSSING_BAND};
-use hik_daemon::solver::problems::SplitMix64;
+use hik_daemon::rng::SplitMix64;
 
 /// Size and seed of the sweep (`HIK_SWEEP_SEED=0x…` runs the same sweep with another seed).
 const RUNS: usize = 240;

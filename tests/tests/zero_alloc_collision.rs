@@ -3,7 +3,7 @@
 //! slot assignment and the damper rows.
 
 use hik_config::ConfigSource;
-use hik_daemon::collision::{CollisionModel, DamperParams, Obstacle, Shape, setup};
+use hik_daemon::collision::{CollisionModel, DamperParams, Obstacle, Shape};
 use hik_tests::alloc::{Counting, allocations_in};
 use nalgebra::{IsometryMatrix3, Translation3, UnitQuaternion, Vector3};
 
@@ -16,12 +16,12 @@ fn distances_and_rows_allocate_nothing() {
     let mut kin = robot.kinematics.clone();
     // A wide influence distance makes every pair active, so every path runs.
     let wide = DamperParams { influence_distance: 2.0, ..DamperParams::default() };
-    let mut pairs = setup::self_pairs(&robot, None).expect("pairs");
+    let mut pairs = robot.self_pairs(&[]).expect("pairs");
     for p in &mut pairs {
         p.params = wide;
     }
     let slots = 24; // fewer than the pairs: the replacement path runs too
-    let mut m = CollisionModel::new(setup::bodies(&robot), pairs, 4, wide, slots);
+    let mut m = CollisionModel::new(robot.bodies(), pairs, 4, wide, slots);
     let nv = kin.nv();
     let (mut rows, mut lo, mut hi) = (vec![0.0; slots * nv], vec![0.0; slots], vec![0.0; slots]);
     let qs: Vec<Vec<f64>> = (0..10)

@@ -5,7 +5,7 @@
 //! jerk-limited braking bounds and the jerk-limited stop ramp).
 
 use hik_config::ConfigSource;
-use hik_daemon::collision::{Obstacle, Shape, setup};
+use hik_daemon::collision::{Obstacle, Shape};
 use hik_daemon::control::Controller;
 use hik_daemon::tasks::{Bounds, Target, Task, TaskKind};
 use hik_tests::alloc::{Counting, allocations_in};
@@ -59,8 +59,8 @@ fn the_jerk_limited_cycle_allocates_nothing() {
 fn cycle_allocates_nothing(case: &Case) {
     let robot = load(case);
     let (nq, nv) = (robot.kinematics.nq(), robot.kinematics.nv());
-    let model = setup::model(&robot).expect("collision model");
-    let mut c = Controller::new(&robot, model, 8, vec![0.0; nq], 1.0);
+    let model = robot.collision_model().expect("collision model");
+    let mut c = Controller::new(&robot.kinematics, &robot.config, model, 8, vec![0.0; nq], 1.0);
     let hand = c.kinematics().link_id(case.hand).expect("link");
     c.push(
         0,
@@ -104,7 +104,7 @@ fn cycle_allocates_nothing(case: &Case) {
     assert_eq!(n, 0, "{}: the cycle allocated {n} times", case.robot);
 }
 
-/// The wire-level cycle the daemon's real-time thread runs (`control::Cycle`): joint states,
+/// The wire-level cycle the daemon's real-time thread runs (`wire::Cycle`): joint states,
 /// obstacle messages, task slot changes (tasks built beforehand, the old ones handed back),
 /// stale holds, refused input, command assembly and the status fill — no allocation and no
 /// free after warm-up. (The daemon's own counter covers the iceoryx2 calls around it: see
@@ -120,7 +120,8 @@ fn the_jerk_limited_wire_cycle_allocates_nothing() {
 }
 
 fn wire_cycle_allocates_nothing(case: &Case) {
-    use hik_daemon::control::{ClientTask, Cycle, Replaced};
+    use hik_daemon::control::{ClientTask, Replaced};
+    use hik_daemon::wire::Cycle;
     use hik_shm_types::{
         CMD_STOPPING, Command, JointState, ObstacleMsg, ObstacleSet, STATE_VELOCITY_MEASURED,
         ShapeCode, Status,
@@ -128,7 +129,7 @@ fn wire_cycle_allocates_nothing(case: &Case) {
 
     let robot = load(case);
     let nq = robot.kinematics.nq();
-    let mut cycle = Cycle::new(Controller::from_robot(&robot).expect("controller"), 2);
+    let mut cycle = Cycle::new(robot.controller().expect("controller"), 2);
     let hand = cycle.controller().kinematics().link_id(case.hand).expect("link");
     // Task i: the case's hand target moved i · 0.1 mm along x.
     let make = |i: u32| ClientTask {

@@ -3,7 +3,7 @@
 
 use hik_config::ConfigSource;
 use hik_config::file::MimicMode;
-use hik_daemon::model::{KinStatus, Kinematics, LinkId, ModelSpec, RobotDescription};
+use hik_daemon::model::{KinStatus, Kinematics, LinkId, ModelSpec};
 use hik_tests::alloc::{Counting, allocations_in};
 use nalgebra::{IsometryMatrix3, Matrix6xX, Translation3, UnitQuaternion, Vector3};
 
@@ -94,7 +94,7 @@ fn floating_base_and_mimic_allocate_nothing() {
         ("robots/example-robot-data/panda_description/urdf/panda.urdf", false),
         ("robots/example-robot-data/talos_data/robots/talos_reduced.urdf", true),
     ] {
-        let desc = RobotDescription::from_file(&shared.join(file)).expect("URDF");
+        let desc = hik_daemon::setup::read_urdf(&shared.join(file)).expect("URDF");
         let mut kin =
             Kinematics::new(&desc, &ModelSpec::all_movable(&desc, MimicMode::Coupled, floating));
         let points: Vec<_> = (0..20)

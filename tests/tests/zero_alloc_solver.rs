@@ -2,7 +2,7 @@
 //! cold and warm, on anchor-like problems (box + one-sided + double-bounded rows at level 1,
 //! two 6-row tasks, a posture level) that change every cycle.
 
-use hik_daemon::solver::problems::SplitMix64;
+use hik_daemon::rng::SplitMix64;
 use hik_daemon::solver::{Capacity, Hqp, Settings, SolveStatus};
 use hik_tests::alloc::{Counting, allocations_in};
 

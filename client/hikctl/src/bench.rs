@@ -390,9 +390,9 @@ fn write_config(a: &BenchArgs, dir: &Path) -> Result<PathBuf, ClientError> {
             let robot = hik_daemon::setup::load(&hik_config::ConfigSource::File(path.clone()))
                 .map_err(|e| err(e.to_string()))?;
             let srdf = std::fs::read_to_string(root.join("talos.srdf")).map_err(io)?;
-            let m = hik_daemon::collision::matrix::generate(
+            let m = hik_daemon::offline::matrix::generate(
                 &robot,
-                &hik_daemon::collision::matrix::MatrixOptions {
+                &hik_daemon::offline::matrix::MatrixOptions {
                     samples: 0,
                     seed: 1,
                     srdf: Some((srdf, "talos.srdf".into())),

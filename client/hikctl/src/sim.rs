@@ -55,7 +55,7 @@ pub(crate) fn run(prefix: &str, robot: &str, a: &SimArgs) -> Result<(), ClientEr
     let start = Instant::now();
     let mut next = start;
     let mut seq = 0u64;
-    let mut rng = 0x9e37_79b9_7f4a_7c15u64;
+    let mut rng = hik_daemon::rng::SplitMix64::new(0x9e37_79b9_7f4a_7c15);
     eprintln!(
         "hikctl sim: {n} joints at {} Hz, latency {} ms, noise {} rad, drive {}",
         a.rate,
@@ -84,12 +84,7 @@ pub(crate) fn run(prefix: &str, robot: &str, a: &SimArgs) -> Result<(), ClientEr
         s.sequence = seq;
         s.dof = n as u32;
         for (i, qi) in q.iter().enumerate() {
-            rng = rng.wrapping_add(0x9e37_79b9_7f4a_7c15);
-            let mut z = rng;
-            z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-            z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-            let u = ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64;
-            s.position[i] = qi + a.noise * (2.0 * u - 1.0);
+            s.position[i] = qi + a.noise * rng.uniform(-1.0, 1.0);
         }
         state_pub.send(&s)?;
         next += Duration::from_secs_f64(dt);

@@ -6,6 +6,7 @@ use hik_client::shm::{
     CMD_STOPPING, CMD_TASK_ERROR, RT_COMMANDING, RT_FIFO, RT_MEMORY_LOCKED, RT_PINNED, STAGES,
     Status,
 };
+use hik_daemon::solver::SolveStatus;
 
 fn us(ns: u64) -> String {
     format!("{:.1}", ns as f64 / 1000.0)
@@ -70,9 +71,7 @@ pub(crate) fn render(prefix: &str, robot: &str, s: &Status) -> String {
         o,
         "solver: {} iterations, {}; fallbacks {}; collision unmet {}; cycle allocations {} (connection set-up {})",
         s.solver_iterations,
-        ["optimal", "iteration cap", "invalid input", "suboptimal"]
-            .get(s.solver_status as usize)
-            .unwrap_or(&"?"),
+        SolveStatus::from_code(s.solver_status).map_or("?", SolveStatus::as_str),
         s.solver_fallbacks,
         s.collision_unmet,
         s.cycle_allocations,

@@ -2,7 +2,8 @@
 
 use std::time::Duration;
 
-use clap::{Args, Subcommand, ValueEnum};
+use clap::builder::TypedValueParser as _;
+use clap::{Args, Subcommand};
 use hik_client::shm::{self, TaskKindCode};
 use hik_client::{ClientError, Connection, Task};
 
@@ -23,22 +24,17 @@ pub(crate) enum TasksCommand {
     },
 }
 
-#[derive(Debug, Clone, Copy, ValueEnum)]
-pub(crate) enum Kind {
-    Position,
-    Orientation,
-    Pose,
-    RelativePose,
-    Gaze,
-    CenterOfMass,
-    SupportPolygon,
-    Posture,
+/// A task kind by its name ([`TaskKindCode::name`], the same as in configuration files).
+fn task_kind() -> impl clap::builder::TypedValueParser<Value = TaskKindCode> {
+    clap::builder::PossibleValuesParser::new(TaskKindCode::ALL.map(TaskKindCode::name))
+        .map(|s| TaskKindCode::from_name(&s).expect("one of the possible values"))
 }
 
 #[derive(Debug, Args)]
 pub(crate) struct PushArgs {
     /// The kind of task.
-    kind: Kind,
+    #[arg(value_parser = task_kind())]
+    kind: TaskKindCode,
     /// The link.
     #[arg(long)]
     frame: Option<String>,
@@ -154,15 +150,15 @@ pub(crate) fn run(
             let pos = a.position.unwrap_or([0.0; 3]);
             let ori = a.orientation.unwrap_or([0.0, 0.0, 0.0, 1.0]);
             let mut b = match a.kind {
-                Kind::Position => Task::position(frame, pos),
-                Kind::Orientation => Task::orientation(frame, ori),
-                Kind::Pose => Task::pose(frame, pos, ori),
-                Kind::RelativePose => {
+                TaskKindCode::Position => Task::position(frame, pos),
+                TaskKindCode::Orientation => Task::orientation(frame, ori),
+                TaskKindCode::Pose => Task::pose(frame, pos, ori),
+                TaskKindCode::RelativePose => {
                     Task::relative_pose(frame, a.frame2.as_deref().unwrap_or(""), pos, ori)
                 }
-                Kind::Gaze => Task::gaze(frame, a.axis.unwrap_or([0.0, 0.0, 1.0]), pos),
-                Kind::CenterOfMass => Task::center_of_mass(pos),
-                Kind::SupportPolygon => {
+                TaskKindCode::Gaze => Task::gaze(frame, a.axis.unwrap_or([0.0, 0.0, 1.0]), pos),
+                TaskKindCode::CenterOfMass => Task::center_of_mass(pos),
+                TaskKindCode::SupportPolygon => {
                     let mut v = Vec::new();
                     for p in a
                         .vertices
@@ -177,7 +173,9 @@ pub(crate) fn run(
                     }
                     Task::support_polygon(&v)
                 }
-                Kind::Posture => Task::posture(&a.joints, a.values.as_deref().unwrap_or(&[])),
+                TaskKindCode::Posture => {
+                    Task::posture(&a.joints, a.values.as_deref().unwrap_or(&[]))
+                }
             };
             if let Some(p) = a.point {
                 b = b.point(p);

@@ -41,16 +41,10 @@ pub struct DamperParams {
 }
 
 impl Default for DamperParams {
-    /// The 2014 distances (d_s = 0.03 m, d_i = 0.10 m) and ξ = 1 m/s (the 2014 value on the
-    /// robot; λ = 14 s⁻¹, a 70 ms time constant).
+    /// The configuration's defaults ([`hik_config::collision::DamperValues::default`]: the 2014
+    /// distances d_s = 0.03 m, d_i = 0.10 m and ξ = 1 m/s).
     fn default() -> Self {
-        Self {
-            safety_distance: 0.03,
-            influence_distance: 0.10,
-            approach_speed: 1.0,
-            max_separation_speed: 0.5,
-            hysteresis: 0.01,
-        }
+        hik_config::collision::DamperValues::default().into()
     }
 }
 

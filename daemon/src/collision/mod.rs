@@ -4,13 +4,12 @@
 //! Frames: a robot capsule is given in its link's frame and posed into the world frame each
 //! cycle; obstacles are given in the world frame. Distances \[m\], velocities \[m/s\].
 
+pub mod build;
 mod capsule;
 mod damper;
 pub mod fit;
-pub mod matrix;
 mod model;
 mod obstacle;
-pub mod setup;
 pub mod table;
 
 pub use capsule::{Capsule, Proximity, SegmentPoints, capsule_distance, segment_points};
@@ -20,7 +19,7 @@ pub use model::{
     ObstacleError, PairStatus, SelfPair, capsule_contacts, end_is_distinct, end_weight, overlap_on,
 };
 pub use obstacle::{Obstacle, Shape, obstacle_distance};
-pub use table::{ObstacleRefusal, ObstacleTable, obstacle_from_msg};
+pub use table::{ObstacleTable, TableFull};
 
 #[cfg(test)]
 mod tests;

@@ -257,7 +257,7 @@ impl CollisionModel {
 
     /// The braking bound of a row `row` (Ḋ = row · q̇ + feed) at a margin `margin` = D − d_s
     /// \[m/s\]: −b(margin) with b the discrete braking velocity
-    /// ([`crate::control::limits::braking_velocity`]) at the pair's guaranteed deceleration
+    /// ([`crate::limits::braking_velocity`]) at the pair's guaranteed deceleration
     ///
     /// ```text
     /// a_pair = ‖r‖² · min_c (a_c / |r_c|)      (over the joint columns with r_c ≠ 0)
@@ -268,8 +268,8 @@ impl CollisionModel {
     /// brake at least this hard (along r; the optimum over the box, Σ|r_c| a_c, needs every
     /// joint at its limit and is not guaranteed). Where the row's joints have jerk limits,
     /// the braking starts only after their longest acceleration ramp, +a to −a
-    /// ([`crate::control::limits::ramp_periods`]), at the approach speed: b is then
-    /// [`crate::control::limits::braking_velocity_after`] those periods. None when the row
+    /// ([`crate::limits::ramp_periods`]), at the approach speed: b is then
+    /// [`crate::limits::braking_velocity_after`] those periods. None when the row
     /// cannot brake at all (a zero row) or no period is set.
     pub fn braking_bound(&self, kin: &Kinematics, row: &[f64], margin: f64) -> Option<f64> {
         if self.braking_period == 0.0 {
@@ -277,10 +277,9 @@ impl CollisionModel {
         }
         let base = kin.nv() - kin.limits().len();
         let dt = self.braking_period;
-        let (a_pair, wait) =
-            crate::control::limits::pair_acceleration(&row[base..], kin.limits(), dt);
+        let (a_pair, wait) = crate::limits::pair_acceleration(&row[base..], kin.limits(), dt);
         (a_pair > 0.0 && a_pair.is_finite())
-            .then(|| -crate::control::limits::braking_velocity_after(margin, a_pair, dt, wait))
+            .then(|| -crate::limits::braking_velocity_after(margin, a_pair, dt, wait))
     }
 
     /// The bodies.

@@ -1,67 +1,19 @@
-//! Obstacles as clients publish them: by id, with a time to live, checked before use.
+//! Live obstacles by id, each with its expiry time.
 //!
-//! A message ([`hik_shm_types::ObstacleMsg`], world frame) adds or refreshes the obstacle with
-//! its id and sets its expiry to reception time + ttl; ttl ≤ 0 removes it. Expired obstacles
-//! are dropped by [`ObstacleTable::expire`]. Each obstacle keeps its slot for its whole life
+//! [`ObstacleTable::set`] adds or refreshes the obstacle with its id (world frame) and its
+//! expiry; [`ObstacleTable::remove`] removes it. Expired obstacles are dropped by
+//! [`ObstacleTable::expire`]. (The clients' messages are checked and turned into these calls
+//! by `crate::wire`.) Each obstacle keeps its slot for its whole life
 //! (so that the collision model's per-slot hysteresis and normal hints stay with it); a free
 //! slot below the highest used one holds a parked, far-away point that the broad phase skips.
 
-use hik_shm_types::{ObstacleMsg, ShapeCode};
-use nalgebra::{IsometryMatrix3, Quaternion, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{IsometryMatrix3, Translation3};
 
 use super::{CollisionModel, Obstacle, Shape};
 
-/// Why an obstacle message was refused.
+/// Every slot of the table is taken by a live obstacle.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum ObstacleRefusal {
-    /// Unknown shape code.
-    BadShape,
-    /// A non-finite number, a negative or zero size, or a zero quaternion.
-    Invalid,
-    /// Every slot is taken by a live obstacle.
-    Full,
-}
-
-/// Largest accepted obstacle size (radius, half length, half extent) \[m\].
-pub const MAX_OBSTACLE_SIZE: f64 = 100.0;
-
-/// The obstacle a message describes (world frame), checked.
-///
-/// # Errors
-/// [`ObstacleRefusal::BadShape`] or [`ObstacleRefusal::Invalid`].
-pub fn obstacle_from_msg(m: &ObstacleMsg) -> Result<Obstacle, ObstacleRefusal> {
-    let size_ok = |v: f64| (0.0..=MAX_OBSTACLE_SIZE).contains(&v);
-    let shape = match ShapeCode::from_u32(m.shape).ok_or(ObstacleRefusal::BadShape)? {
-        ShapeCode::Sphere => Shape::Sphere { radius: m.size[0] },
-        ShapeCode::Capsule => Shape::Capsule { radius: m.size[0], half_length: m.size[1] },
-        ShapeCode::Box => Shape::Box { half_extents: Vector3::from(m.size) },
-    };
-    let sizes: &[f64] = match shape {
-        Shape::Sphere { .. } => &m.size[..1],
-        Shape::Capsule { .. } => &m.size[..2],
-        Shape::Box { .. } => &m.size[..],
-    };
-    if !sizes.iter().all(|&v| size_ok(v)) || !(m.size[0] > 0.0) {
-        return Err(ObstacleRefusal::Invalid);
-    }
-    let [x, y, z, w] = m.orientation;
-    let quat = Quaternion::new(w, x, y, z);
-    let n = quat.norm();
-    if !(n.is_finite() && n > 1e-9) {
-        return Err(ObstacleRefusal::Invalid);
-    }
-    let rot = UnitQuaternion::from_quaternion(quat).to_rotation_matrix();
-    let o = Obstacle {
-        shape,
-        pose: IsometryMatrix3::from_parts(Translation3::from(Vector3::from(m.position)), rot),
-        linear_velocity: Vector3::from(m.linear_velocity),
-        angular_velocity: Vector3::from(m.angular_velocity),
-    };
-    if !o.is_valid() || !m.ttl_s.is_finite() {
-        return Err(ObstacleRefusal::Invalid);
-    }
-    Ok(o)
-}
+pub struct TableFull;
 
 /// A point far from any robot (1000 km): the broad phase skips it at once.
 fn parked() -> Obstacle {
@@ -109,33 +61,36 @@ impl ObstacleTable {
         self.live.iter().all(Option::is_none)
     }
 
-    /// Add, refresh or (ttl ≤ 0) remove the obstacle of `m`, received at `now_s` \[s\].
-    /// Allocates nothing.
+    /// Add or refresh the obstacle `id` as `o` (world frame, valid: [`Obstacle::is_valid`]),
+    /// live until `expires_s` \[s\]. Allocates nothing.
     ///
     /// # Errors
-    /// [`ObstacleRefusal`]; the table is unchanged.
-    pub fn apply(&mut self, m: &ObstacleMsg, now_s: f64) -> Result<(), ObstacleRefusal> {
-        let slot = self.live.iter().position(|l| matches!(l, Some((id, _)) if *id == m.id));
-        if m.ttl_s <= 0.0 {
-            if let Some(s) = slot {
-                self.free(s);
-            }
-            return Ok(());
-        }
-        let o = obstacle_from_msg(m)?;
-        let s = match slot {
+    /// [`TableFull`] for a new id when every slot is live; the table is unchanged.
+    pub fn set(&mut self, id: u32, o: Obstacle, expires_s: f64) -> Result<(), TableFull> {
+        let s = match self.slot_of(id) {
             Some(s) => s,
             None => {
-                let s = self.live.iter().position(Option::is_none).ok_or(ObstacleRefusal::Full)?;
+                let s = self.live.iter().position(Option::is_none).ok_or(TableFull)?;
                 self.renewed[s] = true;
                 s
             }
         };
-        self.live[s] = Some((m.id, now_s + m.ttl_s));
+        self.live[s] = Some((id, expires_s));
         self.items[s] = o;
         self.used = self.used.max(s + 1);
         self.changed = true;
         Ok(())
+    }
+
+    /// Remove the obstacle `id` (nothing when there is none). Allocates nothing.
+    pub fn remove(&mut self, id: u32) {
+        if let Some(s) = self.slot_of(id) {
+            self.free(s);
+        }
+    }
+
+    fn slot_of(&self, id: u32) -> Option<usize> {
+        self.live.iter().position(|l| matches!(l, Some((i, _)) if *i == id))
     }
 
     /// Drop obstacles whose time to live has passed at `now_s`; returns how many.

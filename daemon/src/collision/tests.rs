@@ -4,7 +4,7 @@
 use nalgebra::Vector3;
 
 use super::*;
-use crate::solver::problems::SplitMix64;
+use crate::rng::SplitMix64;
 
 fn v(x: f64, y: f64, z: f64) -> Vector3<f64> {
     Vector3::new(x, y, z)
@@ -110,9 +110,8 @@ fn crossing_segments_keep_the_normal_with_a_hint() {
 mod rows {
     use hik_config::ConfigSource;
 
-    use crate::collision::setup;
     use crate::collision::*;
-    use crate::solver::problems::SplitMix64;
+    use crate::rng::SplitMix64;
 
     fn loaded() -> crate::setup::LoadedRobot {
         crate::setup::load(&ConfigSource::parse("builtin:reem-like")).expect("builtin")
@@ -122,11 +121,11 @@ mod rows {
     /// obstacles, `slots` row slots.
     pub(super) fn wide_model(robot: &crate::setup::LoadedRobot, slots: usize) -> CollisionModel {
         let wide = DamperParams { influence_distance: 10.0, ..DamperParams::default() };
-        let mut pairs = setup::self_pairs(robot, None).expect("pairs");
+        let mut pairs = robot.self_pairs(&[]).expect("pairs");
         for p in &mut pairs {
             p.params = wide;
         }
-        CollisionModel::new(setup::bodies(robot), pairs, 0, wide, slots)
+        CollisionModel::new(robot.bodies(), pairs, 0, wide, slots)
     }
 
     fn random_q(kin: &crate::model::Kinematics, r: &mut SplitMix64) -> Vec<f64> {
@@ -141,7 +140,7 @@ mod rows {
     fn damper_rows_match_finite_differences_of_the_distance() {
         let robot = loaded();
         let mut kin = robot.kinematics.clone();
-        let np = setup::self_pairs(&robot, None).expect("pairs").len();
+        let np = robot.self_pairs(&[]).expect("pairs").len();
         assert!(np > 20, "{np} pairs");
         let slots = np * CONTACTS;
         let mut m = wide_model(&robot, slots);
@@ -219,7 +218,7 @@ mod rows {
         let robot = loaded();
         let mut kin = robot.kinematics.clone();
         kin.update(&vec![0.0; kin.nq()]);
-        let bodies = setup::bodies(&robot);
+        let bodies = robot.bodies();
         let head = bodies.iter().position(|b| b.name == "head").expect("head");
         let mut m = CollisionModel::new(bodies, Vec::new(), 1, p, 4);
         m.update(&kin);
@@ -287,7 +286,7 @@ mod rows {
         let mut kin = robot.kinematics.clone();
         kin.update(&vec![0.0; kin.nq()]);
         let p = DamperParams { influence_distance: 10.0, ..DamperParams::default() };
-        let model = || CollisionModel::new(setup::bodies(&robot), Vec::new(), 2, p, 64);
+        let model = || CollisionModel::new(robot.bodies(), Vec::new(), 2, p, 64);
         let sphere = |x: f64| {
             Obstacle::fixed(
                 Shape::Sphere { radius: 0.05 },
@@ -318,7 +317,7 @@ mod rows {
     fn slots_go_to_the_nearest_pairs_and_stay() {
         let robot = loaded();
         let mut kin = robot.kinematics.clone();
-        let np = setup::self_pairs(&robot, None).expect("pairs").len();
+        let np = robot.self_pairs(&[]).expect("pairs").len();
         let mut m = wide_model(&robot, 5);
         kin.update(&vec![0.0; kin.nq()]);
         let c = m.update(&kin);
@@ -362,7 +361,7 @@ mod rows {
     fn a_fading_end_contact_never_takes_the_slot_of_a_full_row() {
         let robot = loaded();
         let mut kin = robot.kinematics.clone();
-        let np = setup::self_pairs(&robot, None).expect("pairs").len();
+        let np = robot.self_pairs(&[]).expect("pairs").len();
         let mut r = SplitMix64::new(77);
         let mut fading_nearer = 0;
         for case in 0..200 {
@@ -496,92 +495,11 @@ fn rows_go_straight_into_a_solver_level() {
     }
 }
 
-mod table {
-    //! Obstacles by id with a time to live: stable slots, checks, expiry.
-    use hik_shm_types::{ObstacleMsg, ShapeCode};
-
-    use crate::collision::{ObstacleRefusal, ObstacleTable, Shape, obstacle_from_msg};
-
-    fn sphere(id: u32, x: f64, ttl: f64) -> ObstacleMsg {
-        ObstacleMsg {
-            id,
-            shape: ShapeCode::Sphere as u32,
-            size: [0.1, 0.0, 0.0],
-            position: [x, 0.0, 0.0],
-            ttl_s: ttl,
-            ..ObstacleMsg::EMPTY
-        }
-    }
-
-    #[test]
-    fn messages_are_checked() {
-        let ok = sphere(1, 0.0, 1.0);
-        assert!(obstacle_from_msg(&ok).is_ok());
-        let bad = |f: &dyn Fn(&mut ObstacleMsg)| {
-            let mut m = ok;
-            f(&mut m);
-            obstacle_from_msg(&m)
-        };
-        assert_eq!(bad(&|m| m.shape = 0), Err(ObstacleRefusal::BadShape));
-        assert_eq!(bad(&|m| m.size[0] = -0.1), Err(ObstacleRefusal::Invalid));
-        assert_eq!(bad(&|m| m.size[0] = 0.0), Err(ObstacleRefusal::Invalid));
-        assert_eq!(bad(&|m| m.size[0] = 1e9), Err(ObstacleRefusal::Invalid));
-        assert_eq!(bad(&|m| m.position[2] = f64::NAN), Err(ObstacleRefusal::Invalid));
-        assert_eq!(bad(&|m| m.orientation = [0.0; 4]), Err(ObstacleRefusal::Invalid));
-        assert_eq!(bad(&|m| m.linear_velocity[0] = f64::INFINITY), Err(ObstacleRefusal::Invalid));
-        assert_eq!(bad(&|m| m.ttl_s = f64::NAN), Err(ObstacleRefusal::Invalid));
-        // Unused size entries of a sphere do not matter; a box needs all three.
-        assert!(bad(&|m| m.size[2] = f64::NAN).is_ok());
-        assert_eq!(
-            bad(&|m| {
-                m.shape = ShapeCode::Box as u32;
-                m.size = [0.1, 0.1, -1.0];
-            }),
-            Err(ObstacleRefusal::Invalid)
-        );
-        // Orientation is normalised; a capsule reads radius then half length.
-        let mut c = ok;
-        c.shape = ShapeCode::Capsule as u32;
-        c.size = [0.05, 0.2, 0.0];
-        c.orientation = [0.0, 0.0, 2.0, 2.0];
-        let o = obstacle_from_msg(&c).unwrap();
-        assert_eq!(o.shape, Shape::Capsule { radius: 0.05, half_length: 0.2 });
-        let r = o.pose.rotation.matrix();
-        assert!((r * r.transpose() - nalgebra::Matrix3::identity()).norm() < 1e-12);
-    }
-
-    #[test]
-    fn ids_keep_their_slots_and_expire() {
-        let mut t = ObstacleTable::new(3);
-        t.apply(&sphere(10, 1.0, 1.0), 0.0).unwrap();
-        t.apply(&sphere(11, 2.0, 2.0), 0.0).unwrap();
-        t.apply(&sphere(12, 3.0, 3.0), 0.0).unwrap();
-        assert_eq!(t.apply(&sphere(13, 4.0, 1.0), 0.0), Err(ObstacleRefusal::Full));
-        // Refreshing an id moves it in its own slot.
-        t.apply(&sphere(11, 2.5, 2.0), 0.5).unwrap();
-        assert_eq!(t.obstacles()[1].pose.translation.vector.x, 2.5);
-        // Removing the middle one leaves a parked hole: the others keep their slots.
-        t.apply(&sphere(11, 0.0, 0.0), 0.6).unwrap();
-        assert_eq!(t.len(), 2);
-        assert_eq!(t.obstacles().len(), 3);
-        assert_eq!(t.obstacles()[2].pose.translation.vector.x, 3.0);
-        assert!(t.obstacles()[1].pose.translation.vector.x > 1e5, "parked far away");
-        // Expiry at reception + ttl.
-        assert_eq!(t.expire(0.99), 0);
-        assert_eq!(t.expire(1.0), 1);
-        assert_eq!(t.obstacles().len(), 3, "slot 2 still in use");
-        assert_eq!(t.expire(3.0), 1);
-        assert!(t.is_empty() && t.obstacles().is_empty());
-        // Removing an unknown id is not an error.
-        assert_eq!(t.apply(&sphere(99, 0.0, -1.0), 3.0), Ok(()));
-    }
-}
-
 /// The contacts of a pair (see `collision::model`): seeded random capsule pairs, a third of
 /// them nearly parallel (0–2°), with overlaps of every length.
 mod contacts {
     use super::*;
-    use crate::solver::problems::SplitMix64;
+    use crate::rng::SplitMix64;
 
     /// Exact distance of point p to segment [a, b] (the clamped projection).
     fn point_segment(p: &Vector3<f64>, a: &Vector3<f64>, b: &Vector3<f64>) -> f64 {

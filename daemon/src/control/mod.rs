@@ -3,7 +3,7 @@
 //!
 //! The stack, highest priority first: the hard limits (per joint the velocities a drive can
 //! follow from the previous command: velocity ∩ acceleration ∩ position viability, see
-//! [`limits`]) > collision avoidance (self and obstacles, one level of damper rows) > the
+//! [`crate::limits`]) > collision avoidance (self and obstacles, one level of damper rows) > the
 //! clients' tasks at their levels > posture (an identity level towards a reference
 //! configuration). Everything is preallocated by [`Controller::new`]; `step` allocates nothing,
 //! and never returns a NaN or a command outside the hard limits' box.
@@ -15,20 +15,15 @@
 
 use crate::collision::CollisionModel;
 use crate::model::{KinStatus, Kinematics};
-use crate::setup::LoadedRobot;
 use crate::solver::{Capacity, Hqp, Settings, SolveStatus};
 use crate::tasks::{Bounds, Target, Task, TaskKind, TaskStatus};
+use hik_config::resolved::ResolvedConfig;
 
-use std::time::Instant;
-
-pub mod cycle;
-pub mod limits;
-pub use cycle::{Cycle, CycleCounters};
-
-/// Client task levels available above the posture (levels are 0-based among them).
-pub const MAX_CLIENT_LEVELS: usize = hik_shm_types::MAX_CLIENT_LEVELS;
-/// Rows a client task can have.
-pub const MAX_TASK_ROWS: usize = hik_shm_types::MAX_TASK_ROWS;
+/// Client task levels available above the posture (levels are 0-based among them). The task
+/// messages address as many (`crate::wire` checks that at compile time).
+pub const MAX_CLIENT_LEVELS: usize = 8;
+/// Rows a client task can have (a pose's six; the task messages carry as many).
+pub const MAX_TASK_ROWS: usize = 6;
 
 /// Damping of the client levels of equality tasks unless configured (`control.task-damping`).
 pub use hik_config::collision::DEFAULT_TASK_DAMPING;
@@ -65,7 +60,19 @@ pub struct TaskReport {
     pub level_satisfied: bool,
 }
 
-/// Compute time of the stages of the last step \[ns\].
+/// A monotonic clock in nanoseconds from any fixed origin, read around the stages of a step
+/// to time them. The core reads no clock of its own: the caller gives it one
+/// ([`Controller::set_clock`]; start-up installs [`crate::setup::monotonic_ns`]). The
+/// default, [`no_clock`], makes every stage time 0.
+pub type StageClock = fn() -> u64;
+
+/// The clock of a controller that does not time its stages: always 0.
+pub fn no_clock() -> u64 {
+    0
+}
+
+/// Compute time of the stages of the last step \[ns\], by the controller's [`StageClock`]
+/// (all 0 without one).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct StepTimes {
     /// Link poses and Jacobians.
@@ -95,7 +102,7 @@ pub struct StepFlags {
     pub collision_rows_dropped: bool,
     /// A joint's hard limits could not all be kept (a state the daemon did not produce: a
     /// joint past its position limit or too fast to stop before it, a command beyond a
-    /// lowered velocity limit); the command brakes as hard as allowed (see [`limits`]).
+    /// lowered velocity limit); the command brakes as hard as allowed (see [`crate::limits`]).
     pub limits_gave_way: bool,
     /// Some collision damper could not be met within the hard limits' box: the collision
     /// level was solved in the least-squares sense under the box (the command keeps the box;
@@ -115,22 +122,6 @@ pub struct DampingState {
     pub damped: [f64; MAX_CLIENT_LEVELS],
     /// Per client level: how long it has moved freely \[s\].
     pub free_for: [f64; MAX_CLIENT_LEVELS],
-}
-
-/// Why [`Controller::from_robot`] failed.
-#[derive(Debug, thiserror::Error)]
-pub enum ControllerSetupError {
-    /// The collision model.
-    #[error(transparent)]
-    Collision(#[from] crate::collision::setup::CollisionSetupError),
-    /// A configured task.
-    #[error("control.task[{index}]: {reason}")]
-    Task {
-        /// Its index in `[[control.task]]`.
-        index: usize,
-        /// Why.
-        reason: &'static str,
-    },
 }
 
 /// Result of [`Controller::push`].
@@ -211,6 +202,7 @@ pub struct Controller {
     /// How long each client level has moved freely (see `mark_levels`) \[s\].
     level_free: [f64; MAX_CLIENT_LEVELS],
     times: StepTimes,
+    clock: StageClock,
     shape: Vec<usize>,
     // Scratch.
     jac: Vec<f64>,
@@ -223,34 +215,38 @@ pub struct Controller {
 }
 
 impl Controller {
-    /// A controller for `robot` with its collision model, room for `max_tasks` client tasks,
-    /// a posture towards `posture_ref` (q order) at `posture_gain` \[1/s\].
+    /// A controller for the kinematic model `kin` at the rate and drive model of `config`
+    /// (`period_s`, `control.drive-delay-periods`, `control.drive-time-constant`) with its
+    /// collision model, room for `max_tasks` client tasks, a posture towards `posture_ref`
+    /// (q order) at `posture_gain` \[1/s\]. ([`crate::setup::LoadedRobot::controller`] makes
+    /// the one a configuration describes.)
     ///
     /// # Panics
     /// If `posture_ref` does not have nq entries.
     pub fn new(
-        robot: &LoadedRobot,
+        kin: &Kinematics,
+        config: &ResolvedConfig,
         collision: CollisionModel,
         max_tasks: usize,
         posture_ref: Vec<f64>,
         posture_gain: f64,
     ) -> Self {
-        let kin = robot.kinematics.clone();
+        let kin = kin.clone();
         let nv = kin.nv();
         assert_eq!(posture_ref.len(), kin.nq(), "posture reference length");
         let mut collision = collision;
-        collision.set_braking_period(robot.config.period_s);
-        let delay = f64::from(robot.config.control.drive_delay_periods) * robot.config.period_s;
-        collision.set_drive_latency(delay, robot.config.control.drive_time_constant_s, nv);
+        collision.set_braking_period(config.period_s);
+        let delay = f64::from(config.control.drive_delay_periods) * config.period_s;
+        collision.set_drive_latency(delay, config.control.drive_time_constant_s, nv);
         let levels = 3 + MAX_CLIENT_LEVELS;
         let rows = nv + collision.slots() + max_tasks * MAX_TASK_ROWS + nv;
         let hqp = Hqp::new(Capacity { vars: nv, levels, rows }, Settings::default())
             .expect("non-empty capacity");
         Self {
-            period: robot.config.period_s,
+            period: config.period_s,
             delay,
             tau: {
-                let t = robot.config.control.drive_time_constant_s;
+                let t = config.control.drive_time_constant_s;
                 if t.is_finite() && t > 0.0 { t } else { 0.0 }
             },
             q_pred: Vec::with_capacity(kin.nq()),
@@ -267,6 +263,7 @@ impl Controller {
             level_damped: [1.0; MAX_CLIENT_LEVELS],
             level_free: [0.0; MAX_CLIENT_LEVELS],
             times: StepTimes::default(),
+            clock: no_clock,
             err: vec![0.0; nv.max(MAX_TASK_ROWS)],
             shape: Vec::with_capacity(levels),
             jac: vec![0.0; 6 * nv],
@@ -279,36 +276,6 @@ impl Controller {
             collision,
             hqp,
         }
-    }
-
-    /// The controller the configuration describes: its collision model (with the configured
-    /// matrix), `control.max-tasks` slots with the configured tasks (`[[control.task]]`) in
-    /// the first ones, the posture reference and gain.
-    ///
-    /// # Errors
-    /// A collision matrix naming links the robot lacks. (Configured tasks were checked by
-    /// [`crate::setup::load`]; one refused here is reported the same way.)
-    pub fn from_robot(robot: &LoadedRobot) -> Result<Self, ControllerSetupError> {
-        let c = &robot.config.control;
-        let mut ctl = Self::new(
-            robot,
-            crate::collision::setup::model(robot)?,
-            c.max_tasks,
-            c.posture_reference.clone(),
-            c.posture_gain,
-        );
-        ctl.set_task_damping(c.task_damping);
-        for (i, spec) in c.tasks.iter().enumerate() {
-            let (level, active, task) = crate::tasks::wire::task_from_spec(spec, &ctl.kin)
-                .map_err(|code| ControllerSetupError::Task { index: i, reason: code.as_str() })?;
-            match ctl.replace(i, Some(ClientTask { level, active, task })) {
-                Replaced::Done(_) => {}
-                Replaced::Refused(e, _) => {
-                    return Err(ControllerSetupError::Task { index: i, reason: e.as_str() });
-                }
-            }
-        }
-        Ok(ctl)
     }
 
     /// Add a client task at client level `level` (0: right below collision avoidance) in the
@@ -384,6 +351,11 @@ impl Controller {
     /// What the last step says about the task in slot `slot` (default if empty or inactive).
     pub fn report(&self, slot: usize) -> TaskReport {
         self.reports.get(slot).copied().unwrap_or_default()
+    }
+
+    /// Time the stages of every step with `clock` (see [`StageClock`]).
+    pub fn set_clock(&mut self, clock: StageClock) {
+        self.clock = clock;
     }
 
     /// Stage times of the last step.
@@ -465,18 +437,18 @@ impl Controller {
         let mut flags = StepFlags::default();
         command.fill(0.0);
         self.times = StepTimes::default();
-        let t0 = Instant::now();
+        let t0 = (self.clock)();
         if self.kin.update(q) != KinStatus::Ok {
             flags.hold = true;
             self.brake(command);
             return flags;
         }
-        let t1 = Instant::now();
+        let t1 = (self.clock)();
         let counts = self.collision.update(&self.kin);
         flags.collision_rows_dropped = counts.dropped > 0;
-        let t2 = Instant::now();
-        self.times.kinematics_ns = nanos(t1 - t0);
-        self.times.collision_ns = nanos(t2 - t1);
+        let t2 = (self.clock)();
+        self.times.kinematics_ns = t1.saturating_sub(t0);
+        self.times.collision_ns = t2.saturating_sub(t1);
         // Shape: limits, collision, client levels in use, posture.
         self.shape.clear();
         self.shape.push(nv);
@@ -542,9 +514,9 @@ impl Controller {
             let l = self.kin.limits()[c - base];
             // A lagging drive trails its commands by about τ (`control.drive-time-constant-s`):
             // it still travels τ/Δt periods at its speed before a brake takes hold.
-            let b = limits::joint_box_jerk(
+            let b = crate::limits::joint_box_jerk(
                 q[qbase + c - base],
-                limits::Motion { v: self.prev[c], step: self.prev_step[c] },
+                crate::limits::Motion { v: self.prev[c], step: self.prev_step[c] },
                 l.lower,
                 l.upper,
                 l.velocity,
@@ -553,7 +525,7 @@ impl Controller {
                 self.period,
                 self.tau / self.period,
             );
-            if b.status != limits::BoxStatus::Ok {
+            if b.status != crate::limits::BoxStatus::Ok {
                 flags.limits_gave_way = true;
             }
             self.box_lo[c] = b.lo;
@@ -609,10 +581,10 @@ impl Controller {
             let v = if v.is_finite() { v } else { 0.0 };
             self.hqp.set_bounds(j + c, v, v);
         }
-        let t3 = Instant::now();
-        self.times.tasks_ns = nanos(t3 - t2);
+        let t3 = (self.clock)();
+        self.times.tasks_ns = t3.saturating_sub(t2);
         self.solve_status = self.hqp.solve();
-        self.times.solve_ns = nanos(t3.elapsed());
+        self.times.solve_ns = (self.clock)().saturating_sub(t3);
         self.mark_levels();
         match self.solve_status {
             SolveStatus::Optimal => {}
@@ -640,7 +612,7 @@ impl Controller {
         }
         self.remember(command);
         flags.collision_unmet = self.collision_unmet(command);
-        self.times.solve_ns = nanos(t3.elapsed());
+        self.times.solve_ns = (self.clock)().saturating_sub(t3);
         flags
     }
 
@@ -670,7 +642,7 @@ impl Controller {
     /// towards zero by at most one period of each joint's acceleration limit — where a joint
     /// has a jerk limit, along the jerk-limited brake, its acceleration ramped down and back up
     /// to zero with the velocity — which is within the hard limits from every state the
-    /// daemon produced (see [`limits`]); zero once stopped. Becomes the previous command.
+    /// daemon produced (see [`crate::limits`]); zero once stopped. Becomes the previous command.
     /// Returns true while not yet at rest. A floating base's columns stop at once.
     pub fn brake(&mut self, command: &mut [f64]) -> bool {
         let nv = self.kin.nv();
@@ -680,8 +652,8 @@ impl Controller {
                 0.0
             } else {
                 let l = self.kin.limits()[c - base];
-                let m = limits::Motion { v: self.prev[c], step: self.prev_step[c] };
-                limits::brake_jerk(m, l.acceleration, l.jerk, self.period)
+                let m = crate::limits::Motion { v: self.prev[c], step: self.prev_step[c] };
+                crate::limits::brake_jerk(m, l.acceleration, l.jerk, self.period)
             };
         }
         self.remember(&command[..nv]);
@@ -827,10 +799,6 @@ impl Controller {
                 && (ratio[level] <= 0.05 || free[level]);
         }
     }
-}
-
-fn nanos(d: std::time::Duration) -> u64 {
-    u64::try_from(d.as_nanos()).unwrap_or(u64::MAX)
 }
 
 #[cfg(test)]

@@ -11,5 +11,10 @@ pub mod urdf;
 pub use kinematics::{KinStatus, Kinematics, LinkId, ModelSpec};
 pub use urdf::{RobotDescription, UrdfError};
 
+/// The most velocity columns a model has: 64 controlled joints (the configuration's limit) and
+/// a floating base's 6. (The joint-state and command messages have room for exactly as many;
+/// `crate::wire` checks that at compile time.)
+pub const MAX_VELOCITY_COLUMNS: usize = 64 + 6;
+
 #[cfg(test)]
 mod tests;

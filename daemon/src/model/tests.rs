@@ -11,7 +11,7 @@ use super::*;
 const MIXED: &str = include_str!("../../../tests/data/mixed_joints.urdf");
 
 /// The anchor problem's SplitMix64 (NOTES.md §4.1).
-type Rng = crate::solver::problems::SplitMix64;
+type Rng = crate::rng::SplitMix64;
 
 fn random_q(kin: &Kinematics, rng: &mut Rng) -> Vec<f64> {
     kin.limits().iter().map(|l| rng.uniform(l.lower.max(-3.1), l.upper.min(3.1))).collect()

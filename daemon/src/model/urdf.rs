@@ -251,17 +251,6 @@ fn pose(p: &urdf_rs::Pose) -> Option<IsometryMatrix3<f64>> {
 }
 
 impl RobotDescription {
-    /// Read a URDF file.
-    ///
-    /// # Errors
-    /// See [`UrdfError`].
-    pub fn from_file(path: &std::path::Path) -> Result<Self, UrdfError> {
-        let file = path.display().to_string();
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| UrdfError::Io { file: file.clone(), reason: e.to_string() })?;
-        Self::from_str(&text, &file)
-    }
-
     /// Parse URDF text; `file` is how messages name it.
     ///
     /// # Errors

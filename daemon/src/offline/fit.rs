@@ -5,11 +5,9 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
+use super::meshes::{FitError, link_points};
 use crate::collision::Capsule;
-use crate::collision::fit::{
-    FitError, hull, link_points, min_volume_capsule, pca_capsule, split_points,
-};
-use crate::model::RobotDescription;
+use crate::collision::fit::{hull, min_volume_capsule, pca_capsule, split_points};
 
 /// Options of [`run`].
 #[derive(Debug, Clone, Default)]
@@ -87,7 +85,7 @@ pub enum FitCommandError {
 /// # Errors
 /// [`FitCommandError`].
 pub fn run(path: &Path, opts: &FitOptions) -> Result<Vec<FittedLink>, FitCommandError> {
-    let desc = RobotDescription::from_file(path)?;
+    let desc = crate::setup::read_urdf(path)?;
     for s in opts.split.iter().chain(&opts.merge_into) {
         if desc.link_index(s).is_none() {
             return Err(FitCommandError::UnknownLink(s.clone()));

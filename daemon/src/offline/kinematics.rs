@@ -14,7 +14,7 @@ use nalgebra::{IsometryMatrix3, Matrix6xX, Quaternion, Translation3, UnitQuatern
 use serde_json::{Map, Value, json};
 
 use super::OfflineError;
-use crate::model::{Kinematics, ModelSpec, RobotDescription};
+use crate::model::{Kinematics, ModelSpec};
 
 /// Input schema this command reads.
 pub const INPUT_SCHEMA: &str = "oracle.kinematics.v1";
@@ -119,7 +119,7 @@ pub fn run_str(text: &str, file: &str, robots_dir: &Path) -> Result<Value, Offli
     }
     let robot = c.get(&doc, "robot", "$")?;
     let urdf = c.str(robot, "urdf", "$.robot")?;
-    let desc = RobotDescription::from_file(&robots_dir.join(urdf))?;
+    let desc = crate::setup::read_urdf(&robots_dir.join(urdf))?;
     let floating = match c.str(robot, "root_joint", "$.robot")? {
         "fixed" => false,
         "free_flyer" => true,

@@ -6,6 +6,8 @@ pub mod drive;
 pub mod fit;
 pub mod hqp;
 pub mod kinematics;
+pub mod matrix;
+pub mod meshes;
 pub mod plot;
 pub mod simulate;
 

@@ -1,4 +1,4 @@
-//! `hikd simulate SCENARIO.toml --out DIR`: the controller of the daemon (`control::Cycle`, the
+//! `hikd simulate SCENARIO.toml --out DIR`: the controller of the daemon (`wire::Cycle`, the
 //! same step) in simulated time, without IPC: deterministic and faster than real time. The
 //! robot is kinematic: it follows each command exactly (q ← q + q̇ Δt).
 //!
@@ -62,11 +62,11 @@ use hik_shm_types::{
 use serde::Deserialize;
 
 use super::OfflineError;
-use crate::collision::{DamperParams, capsule_distance, obstacle_distance, obstacle_from_msg};
-use crate::control::{ClientTask, Controller, Cycle, Replaced};
+use crate::collision::{DamperParams, capsule_distance, obstacle_distance};
+use crate::control::{ClientTask, Replaced};
 use crate::model::{Kinematics, LinkId};
 use crate::setup::LoadedRobot;
-use crate::tasks::wire::task_from_spec;
+use crate::wire::{Cycle, obstacle_from_msg, task_from_spec};
 
 /// Half the 1 mm safety tolerance of the scenarios: d − d_s counts as having changed sign only
 /// beyond ±0.5 mm (sub-millimetre ripple from the linearised rows is not an oscillation).
@@ -713,7 +713,7 @@ fn along_times(
 }
 
 /// Seeded Gaussian noise and losses of a run's measurements.
-struct Noise(crate::solver::problems::SplitMix64);
+struct Noise(crate::rng::SplitMix64);
 
 impl Noise {
     /// A standard-normal sample times `sigma` (Box–Muller); 0 without drawing when sigma is 0.
@@ -775,7 +775,7 @@ fn run_one(
     robot.config.control.drive_delay_periods = delay;
     robot.config.control.drive_time_constant_s = tau;
     let dt = robot.config.period_s;
-    let ctl = Controller::from_robot(&robot).expect("checked by load");
+    let ctl = robot.controller().expect("checked by load");
     let mut cycle = Cycle::new(ctl, u32::MAX);
     let kin = robot.kinematics.clone();
     for (slot, s) in specs.iter().enumerate() {
@@ -804,8 +804,7 @@ fn run_one(
             influence: p.params.influence_distance,
         });
     }
-    let op =
-        crate::collision::setup::model(&robot).map(|m| m.obstacle_params()).unwrap_or_default();
+    let op = robot.collision_model().map(|m| m.obstacle_params()).unwrap_or_default();
     let op = DamperParams { approach_speed: approach.unwrap_or(op.approach_speed), ..op };
     for body in truth.bodies() {
         for o in &sc.obstacle {
@@ -843,7 +842,7 @@ fn run_one(
     };
     // The shadow: the same controller without the compared task, fed the same states.
     let mut shadow_cycle = shadow.map(|w| {
-        let mut c = Cycle::new(Controller::from_robot(&robot).expect("checked by load"), u32::MAX);
+        let mut c = Cycle::new(robot.controller().expect("checked by load"), u32::MAX);
         for (slot, s) in specs.iter().enumerate() {
             if let (Some(s), true) = (s, slot != w) {
                 let (level, active, task) = task_from_spec(s, &kin).expect("checked by load");
@@ -867,7 +866,7 @@ fn run_one(
         .collect();
     let mut jac = vec![0.0; 6 * kin.nv()];
     let ms = &sc.measurement;
-    let mut noise = Noise(crate::solver::problems::SplitMix64::new(ms.seed));
+    let mut noise = Noise(crate::rng::SplitMix64::new(ms.seed));
     // True joint positions of the last `lag + 1` steps (the newest last).
     let lag = (ms.joint_latency.max(0.0) / dt).round() as usize;
     let mut q_true = initial.to_vec();
@@ -1076,12 +1075,12 @@ fn escape_speed(
     let base = nv - kin.limits().len();
     let by_velocity: f64 =
         row[base..].iter().zip(kin.limits()).map(|(r, l)| r.abs() * l.velocity).sum();
-    let (a, wait) = crate::control::limits::pair_acceleration(&row[base..], kin.limits(), dt);
+    let (a, wait) = crate::limits::pair_acceleration(&row[base..], kin.limits(), dt);
     if !(a > 0.0 && a.is_finite()) {
         return 0.0;
     }
     let u0: f64 = row.iter().zip(qdot).map(|(r, v)| r * v).sum::<f64>().max(0.0);
-    let b = crate::control::limits::braking_velocity_after(margin, a, dt, wait);
+    let b = crate::limits::braking_velocity_after(margin, a, dt, wait);
     by_velocity.min(b - u0).max(0.0)
 }
 
@@ -1529,8 +1528,8 @@ end = 0.1
 
     #[test]
     fn measurement_noise_is_seeded_gaussian_and_losses_have_their_rate() {
-        let mut a = Noise(crate::solver::problems::SplitMix64::new(7));
-        let mut b = Noise(crate::solver::problems::SplitMix64::new(7));
+        let mut a = Noise(crate::rng::SplitMix64::new(7));
+        let mut b = Noise(crate::rng::SplitMix64::new(7));
         let xs: Vec<f64> = (0..20_000).map(|_| a.gauss(0.002)).collect();
         assert!(xs.iter().zip((0..20_000).map(|_| b.gauss(0.002))).all(|(x, y)| *x == y));
         let mean = xs.iter().sum::<f64>() / xs.len() as f64;

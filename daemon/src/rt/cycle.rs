@@ -6,8 +6,9 @@
 
 use std::sync::Arc;
 
-use hik_daemon::control::{ClientTask, Cycle, Replaced};
+use hik_daemon::control::{ClientTask, Replaced};
 use hik_daemon::sync::{Counter, Flag, Published};
+use hik_daemon::wire::Cycle;
 use hik_shm_types::{
     CMD_HOLD, CMD_INVALID_INPUT, CMD_STALE_INPUT, Channel, Command, RT_COMMANDING, Status,
 };

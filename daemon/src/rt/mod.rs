@@ -18,9 +18,10 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use hik_config::ConfigSource;
-use hik_daemon::control::{ClientTask, Controller, Cycle};
+use hik_daemon::control::ClientTask;
 use hik_daemon::setup;
 use hik_daemon::sync::{Counter, Flag, Published, SignalFlag};
+use hik_daemon::wire::Cycle;
 use tracing::{error, info, warn};
 
 use cycle::{Change, CycleSetup, RtEvent, Shared};
@@ -116,7 +117,7 @@ fn run_inner(opts: &RunOptions, stop: &SignalFlag) -> Result<(), String> {
     }
     let main_node = ipc::node(&cfg, &names.main_node()).map_err(|e| e.to_string())?;
 
-    let ctl = Controller::from_robot(&robot).map_err(|e| format!("collision model: {e}"))?;
+    let ctl = robot.controller().map_err(|e| format!("collision model: {e}"))?;
     let kin = ctl.kinematics().clone();
     let max_tasks = ctl.max_tasks();
     let cycle = Cycle::new(ctl, d.stale_after_periods);

@@ -4,7 +4,7 @@
 
 use hik_daemon::control::ClientTask;
 use hik_daemon::model::Kinematics;
-use hik_daemon::tasks::wire::task_from_spec;
+use hik_daemon::wire::task_from_spec;
 use hik_shm_types::{
     MAX_TASKS, ResultCode, TaskInfo, TaskOp, TaskRequest, TaskResponse, TaskSpec, UPDATE_ACTIVE,
     UPDATE_GAIN, UPDATE_LEVEL, UPDATE_ROWS, UPDATE_TARGET,
@@ -417,7 +417,7 @@ mod tests {
     /// (default 20 000; README.md records the larger run).
     #[test]
     fn arbitrary_task_requests_get_a_result_code_and_leave_the_book_consistent() {
-        use hik_daemon::solver::problems::SplitMix64;
+        use hik_daemon::rng::SplitMix64;
         let n: usize =
             std::env::var("HIK_FUZZ_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(20_000);
         let mut b = book();

@@ -136,7 +136,16 @@ pub enum SolveStatus {
 }
 
 impl SolveStatus {
-    /// Lower-case name, as in result files.
+    /// Every status, in code order.
+    pub const ALL: [Self; 4] =
+        [Self::Optimal, Self::MaxIterations, Self::InvalidInput, Self::Suboptimal];
+
+    /// The status of a code (`Status::solver_status` on the wire).
+    pub fn from_code(code: u32) -> Option<Self> {
+        Self::ALL.into_iter().find(|s| u32::from(*s as u8) == code)
+    }
+
+    /// Lower-case name, as in result files and `hikctl status`.
     pub fn as_str(self) -> &'static str {
         match self {
             Self::Optimal => "optimal",

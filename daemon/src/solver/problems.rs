@@ -7,36 +7,7 @@
 //! data file and a test can check the generator against the reference files.
 
 use super::{Capacity, Hqp, SetupError};
-
-/// SplitMix64 (all arithmetic mod 2⁶⁴), the generator of the anchor problem.
-#[derive(Debug, Clone)]
-pub struct SplitMix64(u64);
-
-impl SplitMix64 {
-    /// A generator with `seed`.
-    pub fn new(seed: u64) -> Self {
-        Self(seed)
-    }
-
-    /// Next 64 random bits.
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    /// Uniform in [0, 1): `(next >> 11)·2⁻⁵³`.
-    pub fn u(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 * (1.0 / 9_007_199_254_740_992.0)
-    }
-
-    /// Uniform in [a, b).
-    pub fn uniform(&mut self, a: f64, b: f64) -> f64 {
-        a + (b - a) * self.u()
-    }
-}
+use crate::rng::SplitMix64;
 
 /// One level: rows `lo ≤ a·x ≤ hi` (`lo = hi` for an equality, ±∞ for a free side).
 #[derive(Debug, Clone, PartialEq)]

@@ -17,13 +17,11 @@
 
 use nalgebra::{IsometryMatrix3, Matrix3, Rotation3, Vector3};
 
-pub mod wire;
-
 use crate::model::{Kinematics, LinkId};
 
 /// Rows [`Task::write`] can report errors for on its own stack (a limit task has one row per
 /// joint: at most the largest velocity dimension).
-const MAX_ERROR_ROWS: usize = hik_shm_types::MAX_VELOCITY_DOF;
+const MAX_ERROR_ROWS: usize = crate::model::MAX_VELOCITY_COLUMNS;
 
 /// What a task measures.
 #[derive(Debug, Clone, PartialEq)]

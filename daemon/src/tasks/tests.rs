@@ -4,7 +4,7 @@ use hik_config::ConfigSource;
 use nalgebra::{IsometryMatrix3, Rotation3, Vector3};
 
 use super::*;
-use crate::solver::problems::SplitMix64;
+use crate::rng::SplitMix64;
 
 fn robot() -> crate::setup::LoadedRobot {
     crate::setup::load(&ConfigSource::parse("builtin:reem-like")).expect("builtin")
@@ -246,7 +246,7 @@ mod wire {
     use hik_shm_types::*;
 
     use super::*;
-    use crate::tasks::wire::task_from_spec;
+    use crate::wire::task_from_spec;
 
     fn pose() -> TaskSpec {
         let mut s = TaskSpec::zeroed();

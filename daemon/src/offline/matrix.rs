@@ -13,13 +13,14 @@
 //! Random configurations are uniform within the joint limits (continuous joints in [−π, π]),
 //! from a seeded generator: the same inputs give the same matrix. Cold path.
 
-use std::collections::{BTreeMap, BTreeSet};
+use std::collections::BTreeMap;
 
 use hik_config::{CollisionExclusion, CollisionMatrixFile};
 
-use super::capsule::{Capsule, capsule_distance};
+use crate::collision::build::adjacent_pairs;
+use crate::collision::{Capsule, capsule_distance};
+use crate::rng::SplitMix64;
 use crate::setup::LoadedRobot;
-use crate::solver::problems::SplitMix64;
 
 /// Why an SRDF could not be read.
 #[derive(Debug, thiserror::Error)]
@@ -110,39 +111,6 @@ fn ordered(a: &str, b: &str) -> (String, String) {
     if a <= b { (a.to_owned(), b.to_owned()) } else { (b.to_owned(), a.to_owned()) }
 }
 
-/// Link pairs (indices into the description's links) joined by a joint, or through links
-/// without capsules.
-pub fn adjacent_pairs(robot: &LoadedRobot, has_capsule: &[bool]) -> BTreeSet<(usize, usize)> {
-    let desc = &robot.description;
-    let n = desc.links.len();
-    let mut nb: Vec<Vec<usize>> = vec![Vec::new(); n];
-    for j in &desc.joints {
-        nb[j.parent_link].push(j.child_link);
-        nb[j.child_link].push(j.parent_link);
-    }
-    let mut out = BTreeSet::new();
-    for start in (0..n).filter(|&l| has_capsule[l]) {
-        // Walk through geometry-less links; every link with capsules met is adjacent.
-        let mut seen = vec![false; n];
-        let mut stack = vec![start];
-        seen[start] = true;
-        while let Some(l) = stack.pop() {
-            for &m in &nb[l] {
-                if seen[m] {
-                    continue;
-                }
-                seen[m] = true;
-                if has_capsule[m] {
-                    out.insert((start.min(m), start.max(m)));
-                } else {
-                    stack.push(m);
-                }
-            }
-        }
-    }
-    out
-}
-
 /// Generate the matrix for a loaded robot (its configured capsules).
 ///
 /// # Errors
@@ -156,7 +124,7 @@ pub fn generate(robot: &LoadedRobot, opts: &MatrixOptions) -> Result<MatrixRepor
     }
     let links: Vec<usize> = (0..desc.links.len()).filter(|&l| has_capsule[l]).collect();
     let mut reason: BTreeMap<(usize, usize), String> = BTreeMap::new();
-    for p in adjacent_pairs(robot, &has_capsule) {
+    for p in adjacent_pairs(desc, &has_capsule) {
         reason.insert(p, "adjacent".into());
     }
     let mut srdf_unknown = Vec::new();

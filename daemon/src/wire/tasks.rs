@@ -8,8 +8,8 @@ use hik_shm_types::{
 };
 use nalgebra::{IsometryMatrix3, Quaternion, Translation3, UnitQuaternion, Vector3};
 
-use super::{Bounds, Target, Task, TaskKind};
 use crate::model::Kinematics;
+use crate::tasks::{Bounds, Target, Task, TaskKind};
 
 /// Largest accepted gain \[1/s\].
 pub const MAX_GAIN: f64 = 1e4;
@@ -134,7 +134,7 @@ pub fn task_from_spec(spec: &TaskSpec, kin: &Kinematics) -> Result<(u8, bool, Ta
             if !v.iter().flatten().all(|x| x.is_finite() && x.abs() <= MAX_COORD) {
                 return Err(ResultCode::NonFinite);
             }
-            if !super::polygon_is_convex(v) {
+            if !crate::tasks::polygon_is_convex(v) {
                 return Err(ResultCode::BadShape);
             }
             (TaskKind::SupportPolygon { vertices: v.to_vec() }, Target::None)

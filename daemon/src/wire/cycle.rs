@@ -28,8 +28,9 @@ use hik_shm_types::{
 };
 use nalgebra::{IsometryMatrix3, Quaternion, Translation3, UnitQuaternion, Vector3};
 
-use super::{ClientTask, Controller, Replaced};
+use super::obstacles::apply_obstacle;
 use crate::collision::ObstacleTable;
+use crate::control::{ClientTask, Controller, DampingState, Replaced};
 
 /// Counters of refused input and degraded cycles since start.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -134,7 +135,7 @@ impl Cycle {
     }
 
     /// Set the memory of the levels' damping (see [`Controller::set_damping_state`]).
-    pub fn set_damping_state(&mut self, s: &super::DampingState) {
+    pub fn set_damping_state(&mut self, s: &DampingState) {
         self.ctl.set_damping_state(s);
     }
 
@@ -205,7 +206,7 @@ impl Cycle {
             refused = 1;
         } else {
             for m in &set.obstacles[..n] {
-                if self.obstacles.apply(m, now_s).is_err() {
+                if apply_obstacle(&mut self.obstacles, m, now_s).is_err() {
                     refused += 1;
                 }
             }

@@ -1,109 +1,8 @@
-//! Start-up: read a configuration, its URDF, resolve the one against the other and build the
-//! model. Cold path: allocates, returns rich errors.
+//! What `hikd check-config` prints: the resolved configuration in words.
 
-use hik_config::{
-    ConfigError, ConfigErrorKind, ConfigErrors, ConfigFile, ConfigSource, LimitOrigin,
-    ResolvedConfig, UrdfRef,
-};
+use hik_config::LimitOrigin;
 
-use crate::model::{Kinematics, ModelSpec, RobotDescription};
-
-/// A configuration with everything it refers to, ready for the daemon.
-#[derive(Debug, Clone)]
-pub struct LoadedRobot {
-    /// How the configuration was named.
-    pub source_name: String,
-    /// The file form as read.
-    pub file: ConfigFile,
-    /// The URDF subtree below the configured root.
-    pub description: RobotDescription,
-    /// The resolved configuration.
-    pub config: ResolvedConfig,
-    /// The kinematic model.
-    pub kinematics: Kinematics,
-    /// The collision matrix named by `collision.matrix`, with its file name, checked against
-    /// the model's links.
-    pub collision_matrix: Option<(hik_config::CollisionMatrixFile, String)>,
-}
-
-/// Load and resolve a configuration (`builtin:NAME` or a TOML file) and its URDF.
-///
-/// # Errors
-/// Every configuration error found, each with file, key path and reason; URDF errors are
-/// reported at key `robot.urdf` (or `robot.root`) with the URDF's file name in the reason.
-pub fn load(source: &ConfigSource) -> Result<LoadedRobot, ConfigErrors> {
-    let name = source.display_name();
-    let file = hik_config::load(source)?;
-    let urdf = hik_config::urdf_ref(&file, source)?;
-    let full = match &urdf {
-        UrdfRef::Builtin(b) => RobotDescription::from_str(b.urdf, &format!("builtin:{}", b.name)),
-        UrdfRef::File(p) => RobotDescription::from_file(p),
-    }
-    .map_err(|e| ConfigError::new(&name, "robot.urdf", ConfigErrorKind::Urdf(e.to_string())))?;
-    let description = match &file.robot.root {
-        Some(root) => full.subtree(root).map_err(|_| {
-            ConfigError::new(
-                &name,
-                "robot.root",
-                ConfigErrorKind::UnknownLink { name: root.clone() },
-            )
-        })?,
-        None => full,
-    };
-    let imported = match &file.robot.joint_limits {
-        None => None,
-        Some(rel) => {
-            let (text, lfile) = hik_config::read_named_file(source, "robot.joint-limits", rel)?;
-            Some(hik_config::ImportedLimits::from_yaml(&text, &lfile)?)
-        }
-    };
-    let config =
-        hik_config::resolve_with_limits(&file, &name, &description.facts(), imported.as_ref())?;
-    let kinematics = Kinematics::new(&description, &ModelSpec::from_resolved(&config.robot));
-    // Configured tasks: the same checks as a client's request, against the model.
-    let task_errors: Vec<ConfigError> = config
-        .control
-        .tasks
-        .iter()
-        .enumerate()
-        .filter_map(|(i, spec)| {
-            crate::tasks::wire::task_from_spec(spec, &kinematics).err().map(|code| {
-                ConfigError::new(
-                    &name,
-                    format!("control.task[{i}]"),
-                    ConfigErrorKind::Syntax(format!("task refused: {}", code.as_str())),
-                )
-            })
-        })
-        .collect();
-    if !task_errors.is_empty() {
-        return Err(ConfigErrors(task_errors));
-    }
-    let collision_matrix = match &config.collision.matrix {
-        None => None,
-        Some(rel) => {
-            let (text, mfile) = hik_config::read_named_file(source, "collision.matrix", rel)?;
-            let m = hik_config::CollisionMatrixFile::from_toml(&text, &mfile)?;
-            let mut errors = Vec::new();
-            for (i, e) in m.exclude.iter().enumerate() {
-                for (k, l) in [("link1", &e.link1), ("link2", &e.link2)] {
-                    if description.link_index(l).is_none() {
-                        errors.push(ConfigError::new(
-                            &mfile,
-                            format!("exclude[{i}].{k}"),
-                            ConfigErrorKind::UnknownLink { name: l.clone() },
-                        ));
-                    }
-                }
-            }
-            if !errors.is_empty() {
-                return Err(ConfigErrors(errors));
-            }
-            Some((m, mfile))
-        }
-    };
-    Ok(LoadedRobot { source_name: name, file, description, config, kinematics, collision_matrix })
-}
+use super::LoadedRobot;
 
 impl LoadedRobot {
     /// A human-readable summary of the resolved configuration: joints with limits, links,
@@ -176,14 +75,14 @@ impl LoadedRobot {
         let dt = self.config.period_s;
         for j in &r.joints {
             let l = &j.limits;
-            let used = crate::control::limits::effective_step(l.acceleration, l.jerk, dt) / dt;
+            let used = crate::limits::effective_step(l.acceleration, l.jerk, dt) / dt;
             if used < l.acceleration {
                 let _ = writeln!(
                     s,
                     "note: {}: its jerk limit needs more than {} periods to reach its acceleration \
                      limit at {} Hz; the cycle uses {:.4} instead of {:.4} for it",
                     j.name,
-                    crate::control::limits::MAX_RAMP,
+                    crate::limits::MAX_RAMP,
                     1.0 / dt,
                     used,
                     l.acceleration
@@ -249,17 +148,6 @@ impl LoadedRobot {
             "control: {} client task slots, posture gain {} 1/s towards {:?}",
             c.control.max_tasks, c.control.posture_gain, c.control.posture_reference
         );
-        let kinds = [
-            "",
-            "position",
-            "orientation",
-            "pose",
-            "posture",
-            "relative-pose",
-            "gaze",
-            "center-of-mass",
-            "support-polygon",
-        ];
         let _ = writeln!(
             s,
             "configured tasks: {} {:?}; reserved client levels {:?}",
@@ -267,7 +155,10 @@ impl LoadedRobot {
             c.control
                 .tasks
                 .iter()
-                .map(|t| format!("{}@{}", kinds.get(t.kind as usize).unwrap_or(&"?"), t.level))
+                .map(|t| {
+                    let kind = hik_shm_types::TaskKindCode::from_u32(t.kind);
+                    format!("{}@{}", kind.map_or("?", |k| k.name()), t.level)
+                })
                 .collect::<Vec<_>>(),
             c.control.reserved_levels
         );
@@ -312,13 +203,7 @@ impl LoadedRobot {
             o.approach_speed,
             col.overrides.len()
         );
-        match (
-            &self.collision_matrix,
-            crate::collision::setup::self_pairs(
-                self,
-                self.collision_matrix.as_ref().map(|(m, f)| (m, f.as_str())),
-            ),
-        ) {
+        match (&self.collision_matrix, self.self_pairs(&self.matrix_exclusions)) {
             (m, Ok(pairs)) => {
                 let _ = writeln!(
                     s,

@@ -1,0 +1,247 @@
+//! What a drive can follow: the hard limits of level 0, the joint velocities a drive can
+//! follow from where it is, and the discrete-time braking bounds the collision dampers use.
+//!
+//! Per joint, with the previous command u (the velocity held during the last period), the
+//! period Δt and the joint's limits, the box of the next command v is
+//!
+//! ```text
+//! [−v_max, v_max] ∩ [u − aΔt, u + aΔt] ∩ [−b(q − lower), b(upper − q)]
+//! ```
+//!
+//! velocity limit ∩ acceleration limit ∩ position viability: b(r) is the largest velocity from
+//! which the joint, still braking at its acceleration limit, stops within the room r to its
+//! position limit.
+//!
+//! ## The discrete braking bound
+//!
+//! A command holds for one period. From v ≥ 0 the hardest stop is the sequence
+//! v, v − aΔt, v − 2aΔt, … while positive, each for one period: the joint travels
+//!
+//! ```text
+//! D(v) = Δt · Σ_{k≥0} max(v − k·aΔt, 0)
+//! ```
+//!
+//! (the current period included). With h = aΔt² and v = (m + f)·aΔt, m an integer ≥ 0 and
+//! f ∈ [0, 1): the terms k = 0..m are positive and D(v) = h·(m(m+1)/2 + (m+1)·f). D is
+//! continuous and increasing, so b(r), the largest v with D(v) ≤ r, is: m the largest integer
+//! with m(m+1)/2 ≤ r/h, then f = (r/h − m(m+1)/2)/(m+1). (The continuous bound √(2ar) is
+//! larger by about aΔt/2 and would let a joint at its bound overshoot its limit.)
+//!
+//! ## Why the box is never empty
+//!
+//! Let the previous command u ≥ 0 satisfy D(u) ≤ upper − q₀ and the joint move with it:
+//! q₁ = q₀ + uΔt. Then the room at q₁ is at least D(u) − uΔt = D(max(u − aΔt, 0)), so the
+//! brake point w = max(u − aΔt, 0) is viable at q₁; |w| ≤ |u| ≤ v_max; |w − u| ≤ aΔt; and on the
+//! other side w ≥ 0 needs no room. So from every state the daemon produced (and a robot that
+//! followed it) the brake point — the previous command moved towards 0 by at most aΔt — is in
+//! the box (u < 0 by symmetry). The property test `the_box_is_never_empty_along_its_own_commands`
+//! checks it over random limits, rates, states and commands.
+//!
+//! In floating point the bound is taken with a margin μ = 10⁻¹¹·(1 + |q| + |limit|) of room
+//! kept back, and the state counts as viable against the bound without it: the rounding of
+//! positions and rooms along a braking chain then never empties the box.
+//!
+//! A state the daemon did not produce (a robot pushed past its limit, a velocity limit lowered
+//! below the command, a lagging drive) can make the intersection empty. Then the velocity limit
+//! wins over the acceleration limit and both over viability: the box is the point of
+//! velocity ∩ acceleration closest to the viable interval (the hardest allowed brake), and the
+//! result says which limit gave way.
+//!
+//!
+//! The jerk-limited box and brake: [`joint_box_jerk`], [`brake_jerk`].
+
+mod jerk;
+#[cfg(test)]
+mod tests;
+
+pub use jerk::{MAX_RAMP, Motion, brake_jerk, effective_step, joint_box_jerk};
+
+/// Largest velocity ≥ 0 from which a joint braking at `accel` per period of `dt` stops within
+/// `room` (see the module docs); 0 for `room` ≤ 0.
+pub fn braking_velocity(room: f64, accel: f64, dt: f64) -> f64 {
+    braking_velocity_after(room, accel, dt, 0.0)
+}
+
+/// [`braking_velocity`] when the braking starts only after `wait` whole periods at the
+/// starting velocity (a jerk-limited drive's acceleration ramp, see [`ramp_periods`]): the
+/// largest v with `wait·vΔt + D(v) ≤ room`. With v = (m + f)·aΔt that travel is
+/// h·(m(m+1)/2 + wait·m + (m + 1 + wait)·f), h = aΔt², continuous and increasing in v.
+pub fn braking_velocity_after(room: f64, accel: f64, dt: f64, wait: f64) -> f64 {
+    if !(room > 0.0) {
+        return 0.0;
+    }
+    if room == f64::INFINITY {
+        return f64::INFINITY;
+    }
+    let step = accel * dt;
+    steps_for(room / (step * dt), wait) * step
+}
+
+/// The x = m + f (m an integer ≥ 0, f ∈ [0, 1)) with m(m+1)/2 + n·m + (m + 1 + n)·f = `y`,
+/// for y ≥ 0 and n ≥ 0: the inverse of a triangular sum of steps (see the module docs).
+pub(super) fn steps_for(y: f64, n: f64) -> f64 {
+    if !(y > 0.0) {
+        return 0.0;
+    }
+    if !(y < 1e12) {
+        // Over a million steps (or a non-finite input): the continuous inverse is as good
+        // (and m below would lose its integer steps).
+        return (2.0 * y + (n + 0.5) * (n + 0.5)).sqrt() - (n + 0.5);
+    }
+    let g = |m: f64| 0.5 * m * (m + 1.0) + n * m;
+    let b = n + 0.5;
+    let mut m = ((b * b + 2.0 * y).sqrt() - b).floor().max(0.0);
+    // The square root may be off by one either way.
+    for _ in 0..3 {
+        if g(m + 1.0) <= y {
+            m += 1.0;
+        }
+        if m > 0.0 && g(m) > y {
+            m -= 1.0;
+        }
+    }
+    m + ((y - g(m)) / (m + 1.0 + n)).clamp(0.0, 1.0)
+}
+
+/// Whole periods a jerk-limited joint needs to swing its acceleration from +`accel` to
+/// −`accel` (`2a / (jΔt)`, rounded up; 0 without a jerk limit): how long a pair's braking can
+/// wait on its joints' acceleration ramps.
+pub fn ramp_periods(accel: f64, jerk: f64, dt: f64) -> f64 {
+    if jerk.is_finite() && jerk > 0.0 && dt > 0.0 {
+        (2.0 * accel / (jerk * dt) - 1e-9).ceil().max(0.0)
+    } else {
+        0.0
+    }
+}
+
+/// The guaranteed acceleration of a rate `r · q̇` (`row` over the joint columns, one entry
+/// per limit) within one period of every joint's acceleration box: ‖r‖² min_c a_c/|r_c| over
+/// the columns with r_c ≠ 0 — what the step Δq̇ = α r with α = min_c a_cΔt/|r_c| gives, divided
+/// by Δt — and the whole periods the rate may wait before it brakes so, the longest
+/// acceleration ramp of those joints ([`ramp_periods`]; 0 without jerk limits). a_c is the
+/// acceleration the box uses at the period `dt` ([`effective_step`]). (0, 0) for a zero row.
+pub fn pair_acceleration(
+    row: &[f64],
+    limits: &[hik_config::resolved::JointLimits],
+    dt: f64,
+) -> (f64, f64) {
+    let (mut norm2, mut ratio, mut wait) = (0.0f64, f64::INFINITY, 0.0f64);
+    for (r, l) in row.iter().zip(limits) {
+        if *r != 0.0 {
+            norm2 += r * r;
+            let a = if l.jerk.is_finite() {
+                effective_step(l.acceleration, l.jerk, dt) / dt
+            } else {
+                l.acceleration
+            };
+            ratio = ratio.min(a / r.abs());
+            wait = wait.max(ramp_periods(a, l.jerk, dt));
+        }
+    }
+    if norm2 > 0.0 { (norm2 * ratio, wait) } else { (0.0, 0.0) }
+}
+
+/// How a joint's box was made.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum BoxStatus {
+    /// All three limits hold.
+    #[default]
+    Ok,
+    /// The position limit cannot be kept (the joint is past it, or too fast to stop before
+    /// it): braking as hard as the acceleration limit allows.
+    PositionGaveWay,
+    /// The previous command is beyond the velocity limit by more than one period of
+    /// acceleration: the velocity limit is met, the acceleration limit is not.
+    AccelerationGaveWay,
+}
+
+/// One joint's box of velocities for the next period \[rad/s | m/s\].
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct JointBox {
+    /// Lowest allowed velocity.
+    pub lo: f64,
+    /// Highest allowed velocity.
+    pub hi: f64,
+    /// The position limit (its braking bound) is what bounds one side: the row then shapes the
+    /// damping of unmet levels (see [`crate::solver::Hqp::set_shapes_damping`]); a velocity or
+    /// acceleration bound alone is a rate bound and does not.
+    pub position_binds: bool,
+    /// How it was made.
+    pub status: BoxStatus,
+}
+
+/// The box of joint velocities for the next period from position `q` after the command
+/// `prev`, within `lower..upper`, `vmax`, `accel` (module docs).
+pub fn joint_box(
+    q: f64,
+    prev: f64,
+    lower: f64,
+    upper: f64,
+    vmax: f64,
+    accel: f64,
+    dt: f64,
+) -> JointBox {
+    joint_box_lagged(q, prev, lower, upper, vmax, accel, dt, 0.0)
+}
+
+/// [`joint_box`] for a drive that trails its commands: after a command changes, the joint
+/// still travels `wait` periods at its velocity before braking takes hold (a first-order
+/// velocity loop of time constant τ trails by τ·q̇: `wait` = τ/Δt). The braking bound is then
+/// [`braking_velocity_after`] `wait` periods, which keeps the never-empty argument of the
+/// module docs: from a viable u, room − uΔt ≥ wait·Δt·(u − aΔt) + D(u − aΔt).
+#[allow(clippy::too_many_arguments)]
+pub fn joint_box_lagged(
+    q: f64,
+    prev: f64,
+    lower: f64,
+    upper: f64,
+    vmax: f64,
+    accel: f64,
+    dt: f64,
+    wait: f64,
+) -> JointBox {
+    let step = accel * dt;
+    let mut status = BoxStatus::Ok;
+    let (mut lo, mut hi) = ((prev - step).max(-vmax), (prev + step).min(vmax));
+    if lo > hi {
+        // Beyond the velocity limit: the nearest velocity within it.
+        let v = prev.clamp(-vmax, vmax);
+        (lo, hi) = (v, v);
+        status = BoxStatus::AccelerationGaveWay;
+    }
+    // The viable interval, with a margin μ of room kept back (strict) and without it
+    // (generous). A command at the strict bound leaves its brake point viable at the next
+    // state with μ to spare for the rounding of positions and rooms; the generous bound only
+    // decides whether the state is viable at all, so that rounding never empties the box.
+    let mu = 1e-11 * (1.0 + q.abs() + lower.abs().min(upper.abs()));
+    let plo = -braking_velocity_after(q - lower - mu, accel, dt, wait);
+    let phi = braking_velocity_after(upper - q - mu, accel, dt, wait);
+    let position_binds = phi < hi || plo > lo;
+    let plo_g = -braking_velocity_after(q - lower, accel, dt, wait);
+    let phi_g = braking_velocity_after(upper - q, accel, dt, wait);
+    if lo > phi_g || hi < plo_g {
+        // Not viable: the hardest allowed brake towards the viable side.
+        let v = if lo > phi_g { lo } else { hi };
+        (lo, hi) = (v, v);
+        if status == BoxStatus::Ok {
+            status = BoxStatus::PositionGaveWay;
+        }
+    } else {
+        let l = lo.max(plo).min(hi);
+        (lo, hi) = (l, hi.min(phi).max(l));
+    }
+    JointBox { lo, hi, position_binds, status }
+}
+
+/// The command of a controlled stop: `prev` moved towards 0 by at most `accel · dt` (within
+/// the box of every state the daemon produced, see the module docs).
+pub fn brake(prev: f64, accel: f64, dt: f64) -> f64 {
+    let step = accel * dt;
+    if prev > step {
+        prev - step
+    } else if prev < -step {
+        prev + step
+    } else {
+        0.0
+    }
+}
