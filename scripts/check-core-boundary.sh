@@ -10,6 +10,7 @@
 #   wire                               message types <-> core types (no IPC, no clock)
 #   setup                              configuration + URDF -> models and controller
 #   offline                            hikd's off-line commands
+#   fixtures                           unit-test fixtures (cfg(test))
 # (The binary's rt and main sit on top and may use everything.)
 #
 # Test code (files named tests.rs, directories named tests, and a trailing
@@ -32,6 +33,7 @@ declare -A allowed=(
   [wire]="model limits solver collision tasks control rng sync"
   [setup]="model limits solver collision tasks control wire rng sync"
   [offline]="model limits solver collision tasks control wire setup rng sync"
+  [fixtures]="model limits solver collision tasks control wire setup offline rng sync"
 )
 core="model limits solver collision tasks control rng"
 # What the core never names: IPC and the message types, real-time and OS calls, clocks,

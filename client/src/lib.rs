@@ -243,19 +243,12 @@ impl Connection {
     /// A publisher of obstacles.
     ///
     /// ```no_run
-    /// use hik_client::shm::{ObstacleMsg, ObstacleSet, ShapeCode};
+    /// use hik_client::shm::{ObstacleMsg, ObstacleSet};
     /// # let hik = hik_client::Connection::open("hik", "reem-like")?;
     /// let mut set = ObstacleSet::empty();
     /// set.count = 1;
-    /// set.obstacles[0] = ObstacleMsg {
-    ///     id: 7,
-    ///     shape: ShapeCode::Sphere as u32,
-    ///     size: [0.05, 0.0, 0.0],           // radius [m]
-    ///     position: [0.5, 0.0, 0.3],        // world [m]
-    ///     linear_velocity: [0.0, 0.2, 0.0], // [m/s]
-    ///     ttl_s: 0.5,
-    ///     ..ObstacleMsg::EMPTY
-    /// };
+    /// // id 7, radius 0.05 m, at (0.5, 0, 0.3) m in the world frame, for 0.5 s, at 0.2 m/s along y.
+    /// set.obstacles[0] = ObstacleMsg::sphere(7, 0.05, [0.5, 0.0, 0.3], 0.5).moving([0.0, 0.2, 0.0]);
     /// hik.obstacle_publisher()?.send(&set)?;
     /// # Ok::<(), hik_client::ClientError>(())
     /// ```

@@ -35,3 +35,6 @@ pub mod solver;
 pub mod sync;
 pub mod tasks;
 pub mod wire;
+
+#[cfg(test)]
+mod fixtures;

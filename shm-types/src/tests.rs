@@ -2,142 +2,51 @@
 //! pass its check and deliver garbage. These tests fix every offset (bump PROTOCOL when they
 //! change) and prove there is no implicit padding (a mirror in C or Python sees every byte).
 
-use std::mem::{align_of, offset_of, size_of};
+use std::mem::{align_of, size_of};
 
 use super::*;
 
-/// Fields listed in declaration order with their sizes: offsets must be contiguous and the
-/// total the type's size.
-macro_rules! dense {
-    ($t:ty { $($f:ident : $ft:ty),* $(,)? }) => {{
-        let mut next = 0usize;
-        $(
-            assert_eq!(offset_of!($t, $f), next, concat!(stringify!($t), ".", stringify!($f)));
-            next += size_of::<$ft>();
-        )*
-        assert_eq!(next, size_of::<$t>(), concat!(stringify!($t), ": trailing padding"));
-        assert_eq!(align_of::<$t>(), 8, concat!(stringify!($t), ": alignment"));
-    }};
+/// The fields of `T` in declaration order ([`layout::Fields`], from the struct's own tokens):
+/// offsets must be contiguous and the total the type's size.
+fn dense<T: layout::Fields>() {
+    let mut next = 0usize;
+    for f in T::FIELDS {
+        assert_eq!(f.offset, next, "{}.{}", T::NAME, f.name);
+        next += f.size;
+    }
+    assert_eq!(next, size_of::<T>(), "{}: trailing padding", T::NAME);
+    assert_eq!(align_of::<T>(), 8, "{}: alignment", T::NAME);
 }
 
 #[test]
 fn every_message_is_dense_in_declaration_order() {
-    dense!(JointState {
-        stamp_ns: u64,
-        sequence: u64,
-        dof: u32,
-        flags: u32,
-        base_pose: [f64; 7],
-        position: [f64; MAX_DOF],
-        velocity: [f64; MAX_DOF],
-    });
-    dense!(Command {
-        stamp_ns: u64,
-        cycle: u64,
-        state_sequence: u64,
-        flags: u32,
-        nv: u32,
-        dof: u32,
-        state_age_cycles: u32,
-        velocity: [f64; MAX_VELOCITY_DOF],
-        position: [f64; MAX_DOF],
-    });
-    dense!(TaskSpec {
-        kind: u32,
-        level: u32,
-        options: u32,
-        active: u32,
-        axes: u32,
-        joint_count: u32,
-        gain: f64,
-        frame: [u8; NAME_LEN],
-        point: [f64; 3],
-        position: [f64; 3],
-        orientation: [f64; 4],
-        joints: [u32; MAX_TASK_ROWS],
-        values: [f64; MAX_TASK_ROWS],
-        lo: [f64; MAX_TASK_ROWS],
-        hi: [f64; MAX_TASK_ROWS],
-        weights: [f64; MAX_TASK_ROWS],
-        feed_forward: [f64; MAX_TASK_ROWS],
-        frame2: [u8; NAME_LEN],
-        axis: [f64; 3],
-        vertex_count: u32,
-        reserved: u32,
-        vertices: [[f64; 2]; MAX_TASK_ROWS],
-    });
-    dense!(TaskRequest {
-        op: u32,
-        update: u32,
-        owner: u64,
-        task: u32,
-        reserved: u32,
-        spec: TaskSpec
-    });
-    dense!(TaskInfo {
-        id: u32,
-        level: u32,
-        kind: u32,
-        active: u32,
-        owner: u64,
-        rows: u32,
-        reserved: u32
-    });
-    dense!(TaskResponse {
-        code: u32,
-        task: u32,
-        count: u32,
-        reserved: u32,
-        list: [TaskInfo; MAX_TASKS]
-    });
-    dense!(ObstacleMsg {
-        id: u32,
-        shape: u32,
-        size: [f64; 3],
-        position: [f64; 3],
-        orientation: [f64; 4],
-        linear_velocity: [f64; 3],
-        angular_velocity: [f64; 3],
-        ttl_s: f64,
-    });
-    dense!(ObstacleSet {
-        stamp_ns: u64,
-        count: u32,
-        reserved: u32,
-        obstacles: [ObstacleMsg; MAX_OBSTACLES]
-    });
-    dense!(TaskState { id: u32, level: u32, active: u32, level_satisfied: u32, error_norm: f64 });
-    dense!(TimeStats { p50_ns: u64, p90_ns: u64, p99_ns: u64, p999_ns: u64, max_ns: u64 });
-    dense!(Status {
-        stamp_ns: u64,
-        cycle: u64,
-        rate_hz: f64,
-        flags: u32,
-        solver_iterations: u32,
-        solver_status: u32,
-        collision_rows: u32,
-        collision_rows_dropped: u32,
-        obstacles: u32,
-        min_self_distance: f64,
-        min_obstacle_distance: f64,
-        overruns: u64,
-        skipped_periods: u64,
-        stale_cycles: u64,
-        invalid_states: u64,
-        invalid_obstacles: u64,
-        rejected_requests: u64,
-        expired_tasks: u64,
-        solver_fallbacks: u64,
-        collision_unmet: u64,
-        cycle_allocations: u64,
-        connection_allocations: u64,
-        wake: TimeStats,
-        compute: TimeStats,
-        stages: [TimeStats; 5],
-        task_count: u32,
-        runtime: u32,
-        tasks: [TaskState; MAX_TASKS],
-    });
+    dense::<JointState>();
+    dense::<Command>();
+    dense::<TaskSpec>();
+    dense::<TaskRequest>();
+    dense::<TaskInfo>();
+    dense::<TaskResponse>();
+    dense::<ObstacleMsg>();
+    dense::<ObstacleSet>();
+    dense::<TaskState>();
+    dense::<TimeStats>();
+    dense::<Status>();
+}
+
+#[test]
+fn the_layout_json_lists_every_field_of_every_message() {
+    let json = layout_json();
+    for (name, fields) in [
+        (<JointState as layout::Fields>::NAME, <JointState as layout::Fields>::FIELDS),
+        (<Status as layout::Fields>::NAME, <Status as layout::Fields>::FIELDS),
+        (<TaskSpec as layout::Fields>::NAME, <TaskSpec as layout::Fields>::FIELDS),
+    ] {
+        assert!(json.contains(&format!("\"{name}\": {{")), "{name}");
+        for f in fields {
+            assert!(json.contains(&format!("\"{}\": {}", f.name, f.offset)), "{name}.{}", f.name);
+        }
+    }
+    assert_eq!(json.matches("\"type_name\"").count(), 11);
 }
 
 #[test]

@@ -509,14 +509,7 @@ fn the_daemon_moves_the_robot_refuses_bad_input_and_holds_on_stale_state() {
     let obstacles = conn.obstacle_publisher().unwrap();
     let mut set = ObstacleSet::empty();
     set.count = 2;
-    set.obstacles[0] = ObstacleMsg {
-        id: 7,
-        shape: ShapeCode::Sphere as u32,
-        size: [0.05, 0.0, 0.0],
-        position: [0.6, 0.4, 0.3],
-        ttl_s: 0.5,
-        ..ObstacleMsg::EMPTY
-    };
+    set.obstacles[0] = ObstacleMsg::sphere(7, 0.05, [0.6, 0.4, 0.3], 0.5);
     set.obstacles[1] = ObstacleMsg {
         id: 8,
         shape: ShapeCode::Box as u32,

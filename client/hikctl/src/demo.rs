@@ -8,7 +8,7 @@ use std::process::{Child, Command as Process, Stdio};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use hik_client::shm::{JointState, ObstacleMsg, ObstacleSet, RT_COMMANDING, ShapeCode, Status};
+use hik_client::shm::{JointState, ObstacleMsg, ObstacleSet, RT_COMMANDING, Status};
 use hik_client::{ClientError, Connection, Task};
 use hik_daemon::sync::Flag;
 
@@ -157,15 +157,7 @@ pub fn run(a: &DemoArgs) -> Result<(), ClientError> {
         tasks.set_target(gaze, op, [0.0, 0.0, 0.0, 1.0])?;
         let mut set = ObstacleSet::empty();
         set.count = 1;
-        set.obstacles[0] = ObstacleMsg {
-            id: 1,
-            shape: ShapeCode::Sphere as u32,
-            size: [0.07, 0.0, 0.0],
-            position: op,
-            linear_velocity: ov,
-            ttl_s: 0.3,
-            ..ObstacleMsg::EMPTY
-        };
+        set.obstacles[0] = ObstacleMsg::sphere(1, 0.07, op, 0.3).moving(ov);
         obstacles.send(&set)?;
         if let Some(s) = status.latest()? {
             let err_of = |id: u32| {

@@ -108,13 +108,12 @@ fn crossing_segments_keep_the_normal_with_a_hint() {
 }
 
 mod rows {
-    use hik_config::ConfigSource;
 
     use crate::collision::*;
     use crate::rng::SplitMix64;
 
     fn loaded() -> crate::setup::LoadedRobot {
-        crate::setup::load(&ConfigSource::parse("builtin:reem-like")).expect("builtin")
+        crate::fixtures::robot("reem-like")
     }
 
     /// The robot's self pairs with a 10 m influence distance (every pair active), no
@@ -474,10 +473,8 @@ fn capsule_box_distance_matches_dense_sampling() {
 
 #[test]
 fn rows_go_straight_into_a_solver_level() {
-    use hik_config::ConfigSource;
-
     use crate::solver::{Capacity, Hqp, Settings};
-    let robot = crate::setup::load(&ConfigSource::parse("builtin:reem-like")).expect("builtin");
+    let robot = crate::fixtures::robot("reem-like");
     let mut kin = robot.kinematics.clone();
     let slots = 8;
     let mut m = rows::wide_model(&robot, slots);

@@ -1,22 +1,12 @@
 //! The cycle on the embedded robot: a hand pose task converges within the joint limits, bad
 //! input holds, task slots and levels are checked.
 
-use hik_config::ConfigSource;
 use nalgebra::Vector3;
 
 use super::*;
 use crate::rng::SplitMix64;
 
-fn controller(max_tasks: usize) -> (Controller, usize, usize) {
-    let robot = crate::setup::load(&ConfigSource::parse("builtin:reem-like")).expect("builtin");
-    let model = robot.collision_model().expect("collision model");
-    let (nq, nv) = (robot.kinematics.nq(), robot.kinematics.nv());
-    (
-        Controller::new(&robot.kinematics, &robot.config, model, max_tasks, vec![0.0; nq], 1.0),
-        nq,
-        nv,
-    )
-}
+use crate::fixtures::controller;
 
 #[test]
 fn a_hand_pose_task_converges_within_the_limits() {
@@ -27,7 +17,7 @@ fn a_hand_pose_task_converges_within_the_limits() {
     // One far from every collision, so that the dampers do not hold the hand away from it.
     let mut r = SplitMix64::new(9);
     let mut kin = c.kinematics().clone();
-    let robot = crate::setup::load(&ConfigSource::parse("builtin:reem-like")).expect("builtin");
+    let robot = crate::fixtures::robot("reem-like");
     let mut probe = robot.collision_model().expect("collision model");
     let goal = loop {
         let g: Vec<f64> = kin
@@ -114,7 +104,7 @@ fn push_refuses_bad_levels_shapes_gains_and_full_slots() {
 
 #[test]
 fn the_configured_controller_runs() {
-    let robot = crate::setup::load(&ConfigSource::parse("builtin:reem-like")).expect("builtin");
+    let robot = crate::fixtures::robot("reem-like");
     let mut c = robot.controller().expect("controller");
     let (nq, nv) = (robot.kinematics.nq(), robot.kinematics.nv());
     let mut cmd = vec![0.0; nv];

@@ -2,7 +2,6 @@
 //! embedded robots and a mixed-joint robot (seeded), mimic coupling, the floating base, URDF
 //! errors, subtrees.
 
-use hik_config::ConfigSource;
 use hik_config::file::MimicMode;
 use nalgebra::{IsometryMatrix3, Matrix3, Matrix6xX, Rotation3, Translation3, Vector3};
 
@@ -102,8 +101,7 @@ fn all_link_points(kin: &Kinematics, rng: &mut Rng) -> Vec<(LinkId, Vector3<f64>
 #[test]
 fn jacobians_match_finite_differences_on_embedded_robots() {
     for name in ["reem-like", "arm7"] {
-        let loaded =
-            crate::setup::load(&ConfigSource::parse(&format!("builtin:{name}"))).expect("loads");
+        let loaded = crate::fixtures::robot(name);
         let mut kin = loaded.kinematics;
         let mut rng = Rng::new(11);
         for _ in 0..20 {
@@ -118,7 +116,7 @@ fn jacobians_match_finite_differences_on_embedded_robots() {
 
 #[test]
 fn jacobians_match_finite_differences_with_floating_base() {
-    let loaded = crate::setup::load(&ConfigSource::parse("builtin:reem-like")).expect("loads");
+    let loaded = crate::fixtures::robot("reem-like");
     let mut kin = Kinematics::new(
         &loaded.description,
         &ModelSpec::all_movable(&loaded.description, MimicMode::Coupled, true),
@@ -191,7 +189,7 @@ fn coupled_mimic_equals_independent_model_with_consistent_positions() {
 
 #[test]
 fn non_finite_positions_leave_the_poses_unchanged() {
-    let loaded = crate::setup::load(&ConfigSource::parse("builtin:arm7")).expect("loads");
+    let loaded = crate::fixtures::robot("arm7");
     let mut kin = loaded.kinematics;
     let q = vec![0.3; kin.nq()];
     assert_eq!(kin.update(&q), KinStatus::Ok);
@@ -208,7 +206,7 @@ fn non_finite_positions_leave_the_poses_unchanged() {
 #[test]
 fn arm7_at_zero_is_a_vertical_column_of_known_height() {
     // Joint offsets 0.20 + 0.12 + 0.30 + 0.08 + 0.28 + 0.06 + 0.06 and the 0.10 tool, all along z.
-    let loaded = crate::setup::load(&ConfigSource::parse("builtin:arm7")).expect("loads");
+    let loaded = crate::fixtures::robot("arm7");
     let mut kin = loaded.kinematics;
     kin.update(&[0.0; 7]);
     let t = kin.link_pose(kin.link_id("tool_link").expect("tool"));
@@ -284,7 +282,7 @@ fn real_robot_file_elements_are_tolerated() {
 
 #[test]
 fn subtree_reindexes_and_lists_the_rest() {
-    let loaded = crate::setup::load(&ConfigSource::parse("builtin:reem-like")).expect("loads");
+    let loaded = crate::fixtures::robot("reem-like");
     let full = &loaded.description;
     let sub = full.subtree("arm_left_1_link").expect("link");
     assert_eq!(sub.links[0].name, "arm_left_1_link");

@@ -1505,7 +1505,7 @@ start = 0.0
 end = 0.1
 "#,
         );
-        let robot = crate::setup::load(&ConfigSource::parse("builtin:reem-like")).expect("builtin");
+        let robot = crate::fixtures::robot("reem-like");
         let o = run(&sc, &robot, "t.toml").expect("runs");
         let (first, without) = (&o.runs[0], o.runs.last().expect("runs"));
         assert_eq!(o.runs.len(), 5);

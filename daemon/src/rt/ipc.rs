@@ -238,58 +238,70 @@ pub struct CyclePorts {
     pub status: Publisher<Ipc, Status, ()>,
 }
 
+/// The daemon's sizes of one publish–subscribe service: how many publishers and subscribers
+/// it admits, each subscriber's buffer and the history a new subscriber gets. Every service
+/// overflows safely (the newest sample replaces the oldest).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct PsSizes {
+    /// Publishers at most.
+    pub publishers: usize,
+    /// Subscribers at most.
+    pub subscribers: usize,
+    /// Samples a subscriber buffers.
+    pub buffer: usize,
+    /// Samples a new subscriber receives from before it connected.
+    pub history: usize,
+}
+
+/// The sizes of every publish–subscribe channel (`None` for the request–response one).
+pub const fn ps_sizes(c: Channel) -> Option<PsSizes> {
+    let (publishers, subscribers, buffer, history) = match c {
+        // One driver (and a second during a hand-over), a few observers.
+        Channel::JointState => (2, 8, 8, 0),
+        // Several obstacle sources.
+        Channel::Obstacles => (8, 4, 16, 0),
+        // The daemon alone publishes its outputs; a late subscriber gets the newest sample.
+        Channel::Command => (1, 8, 4, 1),
+        Channel::Status => (1, 16, 4, 1),
+        Channel::Tasks => return None,
+    };
+    Some(PsSizes { publishers, subscribers, buffer, history })
+}
+
+/// Open or create the publish–subscribe service of `channel` with its [`ps_sizes`]; returns
+/// the service name with the factory.
+fn ps_service<T: std::fmt::Debug + ZeroCopySend + 'static>(
+    node: &Node<Ipc>,
+    names: &Names,
+    channel: Channel,
+) -> Result<(String, PsFactory<T>), IpcError> {
+    let (s, n) = service_name_of(names, channel)?;
+    let z = ps_sizes(channel).expect("a publish-subscribe channel");
+    let f = node
+        .service_builder(&n)
+        .publish_subscribe::<T>()
+        .max_publishers(z.publishers)
+        .max_subscribers(z.subscribers)
+        .subscriber_max_buffer_size(z.buffer)
+        .history_size(z.history)
+        .enable_safe_overflow(true)
+        .open_or_create()
+        .map_err(|e| err("opening service", &s, e))?;
+    Ok((s, f))
+}
+
 /// Open or create the four publish–subscribe services and the cycle's ports on `node`.
 pub fn cycle_ports(node: &Node<Ipc>, names: &Names) -> Result<CyclePorts, IpcError> {
-    let (s, n) = service_name_of(names, Channel::JointState)?;
-    let state_s = node
-        .service_builder(&n)
-        .publish_subscribe::<JointState>()
-        .max_publishers(2)
-        .max_subscribers(8)
-        .subscriber_max_buffer_size(8)
-        .history_size(0)
-        .enable_safe_overflow(true)
-        .open_or_create()
-        .map_err(|e| err("opening service", &s, e))?;
+    let (s, state_s) = ps_service::<JointState>(node, names, Channel::JointState)?;
     let state =
         state_s.subscriber_builder().create().map_err(|e| err("creating subscriber", &s, e))?;
-    let (s, n) = service_name_of(names, Channel::Obstacles)?;
-    let obstacles_s = node
-        .service_builder(&n)
-        .publish_subscribe::<ObstacleSet>()
-        .max_publishers(8)
-        .max_subscribers(4)
-        .subscriber_max_buffer_size(16)
-        .history_size(0)
-        .enable_safe_overflow(true)
-        .open_or_create()
-        .map_err(|e| err("opening service", &s, e))?;
+    let (s, obstacles_s) = ps_service::<ObstacleSet>(node, names, Channel::Obstacles)?;
     let obstacles =
         obstacles_s.subscriber_builder().create().map_err(|e| err("creating subscriber", &s, e))?;
-    let (s, n) = service_name_of(names, Channel::Command)?;
-    let command_s = node
-        .service_builder(&n)
-        .publish_subscribe::<Command>()
-        .max_publishers(1)
-        .max_subscribers(8)
-        .subscriber_max_buffer_size(4)
-        .history_size(1)
-        .enable_safe_overflow(true)
-        .open_or_create()
-        .map_err(|e| err("opening service", &s, e))?;
+    let (s, command_s) = ps_service::<Command>(node, names, Channel::Command)?;
     let command =
         command_s.publisher_builder().create().map_err(|e| err("creating publisher", &s, e))?;
-    let (s, n) = service_name_of(names, Channel::Status)?;
-    let status_s = node
-        .service_builder(&n)
-        .publish_subscribe::<Status>()
-        .max_publishers(1)
-        .max_subscribers(16)
-        .subscriber_max_buffer_size(4)
-        .history_size(1)
-        .enable_safe_overflow(true)
-        .open_or_create()
-        .map_err(|e| err("opening service", &s, e))?;
+    let (s, status_s) = ps_service::<Status>(node, names, Channel::Status)?;
     let status =
         status_s.publisher_builder().create().map_err(|e| err("creating publisher", &s, e))?;
     Ok(CyclePorts {

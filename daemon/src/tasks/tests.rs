@@ -1,13 +1,12 @@
 //! Task rows against finite differences, limit rows, bad input.
 
-use hik_config::ConfigSource;
 use nalgebra::{IsometryMatrix3, Rotation3, Vector3};
 
 use super::*;
 use crate::rng::SplitMix64;
 
 fn robot() -> crate::setup::LoadedRobot {
-    crate::setup::load(&ConfigSource::parse("builtin:reem-like")).expect("builtin")
+    crate::fixtures::robot("reem-like")
 }
 
 fn random_q(kin: &Kinematics, r: &mut SplitMix64) -> Vec<f64> {

@@ -3,10 +3,9 @@
 use hik_shm_types::{
     CMD_BRAKING, CMD_COLLISION_UNMET, CMD_HOLD, CMD_INVALID_INPUT, CMD_NOT_OK, CMD_OVERRUN,
     CMD_STALE_INPUT, Command, JointState, MAX_OBSTACLES, ObstacleMsg, ObstacleSet,
-    STATE_VELOCITY_MEASURED, ShapeCode, Status,
+    STATE_VELOCITY_MEASURED, Status,
 };
 
-use hik_config::ConfigSource;
 use nalgebra::Vector3;
 
 use super::controller;
@@ -23,15 +22,7 @@ fn cycle(stale_after: u32) -> (Cycle, usize) {
 
 /// A sphere of radius `r` at `p` moving at `v` \[m, m/s\], alive for `ttl` \[s\].
 fn sphere(id: u32, r: f64, p: [f64; 3], v: [f64; 3], ttl: f64) -> ObstacleMsg {
-    ObstacleMsg {
-        id,
-        shape: ShapeCode::Sphere as u32,
-        size: [r, 0.0, 0.0],
-        position: p,
-        linear_velocity: v,
-        ttl_s: ttl,
-        ..ObstacleMsg::EMPTY
-    }
+    ObstacleMsg::sphere(id, r, p, ttl).moving(v)
 }
 
 fn state(nq: usize, seq: u64, v: f64) -> JointState {
@@ -353,7 +344,7 @@ fn jerk_limited_commands_through_random_targets_obstacles_and_stops() {
     let mut rng = SplitMix64::new(0x7E4C_0DE5_1A2B_3C4D);
     let mut worst_jerk = 0.0f64;
     for (run, rate) in [100.0, 250.0, 500.0, 1000.0, 1000.0, 1000.0].into_iter().enumerate() {
-        let mut robot = crate::setup::load(&ConfigSource::parse("builtin:arm7")).expect("builtin");
+        let mut robot = crate::fixtures::robot("arm7");
         robot.config.period_s = 1.0 / rate;
         let model = robot.collision_model().expect("collision model");
         let (nq, nv) = (robot.kinematics.nq(), robot.kinematics.nv());

@@ -6,14 +6,7 @@ use crate::collision::{ObstacleTable, Shape};
 use crate::wire::{ObstacleRefusal, apply_obstacle, obstacle_from_msg};
 
 fn sphere(id: u32, x: f64, ttl: f64) -> ObstacleMsg {
-    ObstacleMsg {
-        id,
-        shape: ShapeCode::Sphere as u32,
-        size: [0.1, 0.0, 0.0],
-        position: [x, 0.0, 0.0],
-        ttl_s: ttl,
-        ..ObstacleMsg::EMPTY
-    }
+    ObstacleMsg::sphere(id, 0.1, [x, 0.0, 0.0], ttl)
 }
 
 #[test]
