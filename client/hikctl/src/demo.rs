@@ -113,7 +113,7 @@ pub fn run(a: &DemoArgs) -> Result<(), ClientError> {
     let end = Instant::now() + Duration::from_secs(30);
     let (tasks, status) = loop {
         match (conn.tasks(0xde40), conn.status_subscriber()) {
-            (Ok(t), Ok(s)) => break (t.with_timeout(crate::bench::TOOL_TIMEOUT), s),
+            (Ok(t), Ok(s)) => break (t.with_timeout(crate::rig::TOOL_TIMEOUT), s),
             (Err(ClientError::NotRunning { .. }), _) | (_, Err(ClientError::NotRunning { .. }))
                 if Instant::now() < end =>
             {
@@ -216,7 +216,7 @@ fn simulate(
     robot: &str,
     drive: hik_daemon::offline::drive::DriveModel,
     stop: &Flag,
-) -> Result<crate::bench::CommandCheck, ClientError> {
+) -> Result<crate::rig::CommandCheck, ClientError> {
     let model = hik_daemon::setup::load(&hik_config::ConfigSource::parse("builtin:reem-like"))
         .map_err(|e| err(e.to_string()))?;
     let limits: Vec<(f64, f64, f64)> =
@@ -231,7 +231,7 @@ fn simulate(
     let amax: Vec<f64> = limits.iter().map(|l| l.1).collect();
     let mut joints =
         hik_daemon::offline::drive::Drive::new(drive, dt, &amax).map_err(|e| err(e.to_string()))?;
-    let mut check = crate::bench::CommandCheck::new(&limits, dt);
+    let mut check = crate::rig::CommandCheck::new(&limits, dt);
     let mut seq = 0;
     let mut next = Instant::now();
     while !stop.is_raised() {
@@ -263,7 +263,7 @@ fn report(
     dir: &Path,
     samples: &[Sample],
     last: &Status,
-    check: &crate::bench::CommandCheck,
+    check: &crate::rig::CommandCheck,
     drive: hik_daemon::offline::drive::DriveModel,
 ) -> Result<String, ClientError> {
     let io = |e: std::io::Error| err(e.to_string());

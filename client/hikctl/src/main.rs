@@ -12,6 +12,7 @@ use hik_daemon::offline::drive::DriveModel;
 mod bench;
 mod demo;
 mod obstacle;
+mod rig;
 mod sim;
 mod soak;
 mod status;

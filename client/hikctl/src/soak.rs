@@ -15,7 +15,7 @@ use hik_client::shm::{ObstacleMsg, ObstacleSet, ResultCode, ShapeCode};
 use hik_client::{ClientError, Task};
 use hik_daemon::sync::{Counter, Flag};
 
-use crate::bench::{connect, err, hikd_beside, hist, robot, start_daemon};
+use crate::rig::{connect, err, hikd_beside, hist, robot, start_daemon};
 
 /// Options of the soak run.
 pub struct SoakArgs {

@@ -5,6 +5,7 @@ use nalgebra::Vector3;
 
 use super::*;
 use crate::rng::SplitMix64;
+use crate::tasks::{Bounds, TaskKind};
 
 use crate::fixtures::controller;
 
