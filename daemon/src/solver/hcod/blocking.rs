@@ -1,0 +1,163 @@
+//! Activating rows: violated rows, the blocking row of a step and ties between them.
+
+use super::*;
+
+impl Hqp {
+    /// Inactive rows violated at x (`at_x`: the previous solution at the start of a solve) or at
+    /// the primal `xp`.
+    pub(super) fn violated_count(&self, at_x: bool) -> usize {
+        let v = if at_x { &self.x } else { &self.xp };
+        (0..self.level_start[self.p])
+            .filter(|&j| {
+                self.state[j] == RowState::Inactive && !self.unbounded(j) && {
+                    let r = self.dot_row(j, v);
+                    r < self.lo[j] - self.tol_bound(j, self.lo[j])
+                        || r > self.hi[j] + self.tol_bound(j, self.hi[j])
+                }
+            })
+            .count()
+    }
+
+    /// Inactive rows of levels k0..k1 violated at x enter on their violated side; returns
+    /// whether any did.
+    pub(super) fn activate_violated(&mut self, k0: usize, k1: usize) -> bool {
+        let mut any = false;
+        for j in self.level_start[k0]..self.level_start[k1] {
+            if self.state[j] == RowState::Inactive && !self.unbounded(j) {
+                let v = self.dot_row(j, &self.x);
+                if v < self.lo[j] - self.tol_bound(j, self.lo[j]) {
+                    self.activate(j, RowState::Lower);
+                    any = true;
+                } else if v > self.hi[j] + self.tol_bound(j, self.hi[j]) {
+                    self.activate(j, RowState::Upper);
+                    any = true;
+                }
+            }
+        }
+        any
+    }
+
+    pub(super) fn tol_bound(&self, j: usize, bound: f64) -> f64 {
+        self.settings.feas_tol * (1.0 + bound.abs()).max(self.row_norm[j])
+    }
+
+    pub(super) fn activate(&mut self, j: usize, side: RowState) {
+        trace!(
+            "  it {} st {} add {} (L{}) {:?}",
+            self.iterations,
+            self.stage,
+            j,
+            self.level_of(j),
+            side
+        );
+        self.pending = self.pending.then(Pending::One(j, true));
+        self.state[j] = side;
+        self.target[j] = if side == RowState::Lower { self.lo[j] } else { self.hi[j] };
+        self.changes += 1;
+    }
+
+    /// The first event of the step x → x⁺ of stage k: an inactive row of levels ≤ k (stage p:
+    /// of every level) driven onto a bound (it enters on that side), or an active inequality
+    /// row of level k itself leaving its violated side for its interval (it leaves the active
+    /// set there: side `Inactive`; one already inside at x leaves at step 0), so that the
+    /// active set models level k's cost exactly all along the step. The smallest step wins,
+    /// then (Bland's rule, or exact ties) the smallest index; `None` when the whole step is
+    /// free.
+    pub(super) fn blocking_row(&self, k: usize, reach: usize) -> Option<(usize, RowState, f64)> {
+        let n = self.n;
+        let dnorm = self.dir[..n].iter().map(|v| v * v).sum::<f64>().sqrt();
+        if dnorm == 0.0 {
+            return None;
+        }
+        let last = self.level_start[(reach + 1).min(self.p)];
+        let mut best: Option<(usize, RowState, f64)> = None;
+        for j in 0..last {
+            if self.state[j] != RowState::Inactive || self.unbounded(j) {
+                continue;
+            }
+            let delta = self.dot_row(j, &self.dir);
+            if delta.abs() <= 1e-14 * self.row_norm[j] * dnorm {
+                continue;
+            }
+            let v = self.dot_row(j, &self.x);
+            let (bound, side) = if delta > 0.0 {
+                (self.hi[j], RowState::Upper)
+            } else {
+                (self.lo[j], RowState::Lower)
+            };
+            if !bound.is_finite() {
+                continue;
+            }
+            // Does the full step leave the bound's tolerance band?
+            let end = v + delta;
+            let crosses = if delta > 0.0 {
+                end > bound + self.tol_bound(j, bound)
+            } else {
+                end < bound - self.tol_bound(j, bound)
+            };
+            if !crosses {
+                continue;
+            }
+            let tau = ((bound - v) / delta).clamp(0.0, 1.0);
+            self.take_if_first(&mut best, (j, side, tau));
+        }
+        // Rows of the levels not yet certified (only level k's when the step is k's own).
+        let release_end = self.level_start[(reach + 1).min(self.p)];
+        if k < self.p {
+            for j in self.level_start[k]..release_end {
+                let (lower, bound) = match self.state[j] {
+                    RowState::Lower => (true, self.lo[j]),
+                    RowState::Upper => (false, self.hi[j]),
+                    _ => continue,
+                };
+                let tol = self.tol_bound(j, bound);
+                let v = self.dot_row(j, &self.x);
+                // Signed distance into the interval (> 0 inside, < 0 violated).
+                let depth = if lower { v - bound } else { bound - v };
+                if depth > tol {
+                    // Already inside: it leaves now (or, beyond its other bound, changes side).
+                    let other = if lower { self.hi[j] } else { self.lo[j] };
+                    let beyond = if lower {
+                        v > other + self.tol_bound(j, other)
+                    } else {
+                        v < other - self.tol_bound(j, other)
+                    };
+                    let side = match (beyond, lower) {
+                        (false, _) => RowState::Inactive,
+                        (true, true) => RowState::Upper,
+                        (true, false) => RowState::Lower,
+                    };
+                    self.take_if_first(&mut best, (j, side, 0.0));
+                    continue;
+                }
+                if depth >= -tol {
+                    continue; // at its bound: the multiplier test decides
+                }
+                let delta = self.dot_row(j, &self.dir);
+                let gain = if lower { delta } else { -delta };
+                if gain > 0.0 && depth + gain > tol {
+                    let tau = (-depth / gain).clamp(0.0, 1.0);
+                    self.take_if_first(&mut best, (j, RowState::Inactive, tau));
+                }
+            }
+        }
+        best
+    }
+
+    /// Keep `cand` as the step's first event if it comes before `best` (Bland: by a clear
+    /// margin, otherwise the lower index stays).
+    pub(super) fn take_if_first(
+        &self,
+        best: &mut Option<(usize, RowState, f64)>,
+        cand: (usize, RowState, f64),
+    ) {
+        let better = match *best {
+            None => true,
+            Some((_, _, t)) if self.bland => cand.2 < t - 1e-12,
+            Some((bj, _, t)) => cand.2 < t || (cand.2 == t && cand.0 < bj),
+        };
+        if better {
+            *best = Some(cand);
+        }
+    }
+}
