@@ -6,13 +6,13 @@ impl Hqp {
     /// Inactive rows violated at x (`at_x`: the previous solution at the start of a solve) or at
     /// the primal `xp`.
     pub(super) fn violated_count(&self, at_x: bool) -> usize {
-        let v = if at_x { &self.x } else { &self.xp };
-        (0..self.level_start[self.p])
+        let v = if at_x { &self.work.x } else { &self.work.xp };
+        (0..self.prob.level_start[self.prob.p])
             .filter(|&j| {
-                self.state[j] == RowState::Inactive && !self.unbounded(j) && {
+                self.act.state[j] == RowState::Inactive && !self.unbounded(j) && {
                     let r = self.dot_row(j, v);
-                    r < self.lo[j] - self.tol_bound(j, self.lo[j])
-                        || r > self.hi[j] + self.tol_bound(j, self.hi[j])
+                    r < self.prob.lo[j] - self.tol_bound(j, self.prob.lo[j])
+                        || r > self.prob.hi[j] + self.tol_bound(j, self.prob.hi[j])
                 }
             })
             .count()
@@ -22,13 +22,13 @@ impl Hqp {
     /// whether any did.
     pub(super) fn activate_violated(&mut self, k0: usize, k1: usize) -> bool {
         let mut any = false;
-        for j in self.level_start[k0]..self.level_start[k1] {
-            if self.state[j] == RowState::Inactive && !self.unbounded(j) {
-                let v = self.dot_row(j, &self.x);
-                if v < self.lo[j] - self.tol_bound(j, self.lo[j]) {
+        for j in self.prob.level_start[k0]..self.prob.level_start[k1] {
+            if self.act.state[j] == RowState::Inactive && !self.unbounded(j) {
+                let v = self.dot_row(j, &self.work.x);
+                if v < self.prob.lo[j] - self.tol_bound(j, self.prob.lo[j]) {
                     self.activate(j, RowState::Lower);
                     any = true;
-                } else if v > self.hi[j] + self.tol_bound(j, self.hi[j]) {
+                } else if v > self.prob.hi[j] + self.tol_bound(j, self.prob.hi[j]) {
                     self.activate(j, RowState::Upper);
                     any = true;
                 }
@@ -38,22 +38,23 @@ impl Hqp {
     }
 
     pub(super) fn tol_bound(&self, j: usize, bound: f64) -> f64 {
-        self.settings.feas_tol * (1.0 + bound.abs()).max(self.row_norm[j])
+        self.settings.feas_tol * (1.0 + bound.abs()).max(self.prob.row_norm[j])
     }
 
     pub(super) fn activate(&mut self, j: usize, side: RowState) {
         trace!(
             "  it {} st {} add {} (L{}) {:?}",
-            self.iterations,
-            self.stage,
+            self.stats.iterations,
+            self.search.stage,
             j,
             self.level_of(j),
             side
         );
-        self.pending = self.pending.then(Pending::One(j, true));
-        self.state[j] = side;
-        self.target[j] = if side == RowState::Lower { self.lo[j] } else { self.hi[j] };
-        self.changes += 1;
+        self.fac.pending = self.fac.pending.then(Pending::One(j, true));
+        self.act.state[j] = side;
+        self.act.target[j] =
+            if side == RowState::Lower { self.prob.lo[j] } else { self.prob.hi[j] };
+        self.stats.changes += 1;
     }
 
     /// The first event of the step x → x⁺ of stage k: an inactive row of levels ≤ k (stage p:
@@ -64,26 +65,26 @@ impl Hqp {
     /// then (Bland's rule, or exact ties) the smallest index; `None` when the whole step is
     /// free.
     pub(super) fn blocking_row(&self, k: usize, reach: usize) -> Option<(usize, RowState, f64)> {
-        let n = self.n;
-        let dnorm = self.dir[..n].iter().map(|v| v * v).sum::<f64>().sqrt();
+        let n = self.prob.n;
+        let dnorm = self.work.dir[..n].iter().map(|v| v * v).sum::<f64>().sqrt();
         if dnorm == 0.0 {
             return None;
         }
-        let last = self.level_start[(reach + 1).min(self.p)];
+        let last = self.prob.level_start[(reach + 1).min(self.prob.p)];
         let mut best: Option<(usize, RowState, f64)> = None;
         for j in 0..last {
-            if self.state[j] != RowState::Inactive || self.unbounded(j) {
+            if self.act.state[j] != RowState::Inactive || self.unbounded(j) {
                 continue;
             }
-            let delta = self.dot_row(j, &self.dir);
-            if delta.abs() <= 1e-14 * self.row_norm[j] * dnorm {
+            let delta = self.dot_row(j, &self.work.dir);
+            if delta.abs() <= 1e-14 * self.prob.row_norm[j] * dnorm {
                 continue;
             }
-            let v = self.dot_row(j, &self.x);
+            let v = self.dot_row(j, &self.work.x);
             let (bound, side) = if delta > 0.0 {
-                (self.hi[j], RowState::Upper)
+                (self.prob.hi[j], RowState::Upper)
             } else {
-                (self.lo[j], RowState::Lower)
+                (self.prob.lo[j], RowState::Lower)
             };
             if !bound.is_finite() {
                 continue;
@@ -102,21 +103,21 @@ impl Hqp {
             self.take_if_first(&mut best, (j, side, tau));
         }
         // Rows of the levels not yet certified (only level k's when the step is k's own).
-        let release_end = self.level_start[(reach + 1).min(self.p)];
-        if k < self.p {
-            for j in self.level_start[k]..release_end {
-                let (lower, bound) = match self.state[j] {
-                    RowState::Lower => (true, self.lo[j]),
-                    RowState::Upper => (false, self.hi[j]),
+        let release_end = self.prob.level_start[(reach + 1).min(self.prob.p)];
+        if k < self.prob.p {
+            for j in self.prob.level_start[k]..release_end {
+                let (lower, bound) = match self.act.state[j] {
+                    RowState::Lower => (true, self.prob.lo[j]),
+                    RowState::Upper => (false, self.prob.hi[j]),
                     _ => continue,
                 };
                 let tol = self.tol_bound(j, bound);
-                let v = self.dot_row(j, &self.x);
+                let v = self.dot_row(j, &self.work.x);
                 // Signed distance into the interval (> 0 inside, < 0 violated).
                 let depth = if lower { v - bound } else { bound - v };
                 if depth > tol {
                     // Already inside: it leaves now (or, beyond its other bound, changes side).
-                    let other = if lower { self.hi[j] } else { self.lo[j] };
+                    let other = if lower { self.prob.hi[j] } else { self.prob.lo[j] };
                     let beyond = if lower {
                         v > other + self.tol_bound(j, other)
                     } else {
@@ -133,7 +134,7 @@ impl Hqp {
                 if depth >= -tol {
                     continue; // at its bound: the multiplier test decides
                 }
-                let delta = self.dot_row(j, &self.dir);
+                let delta = self.dot_row(j, &self.work.dir);
                 let gain = if lower { delta } else { -delta };
                 if gain > 0.0 && depth + gain > tol {
                     let tau = (-depth / gain).clamp(0.0, 1.0);
@@ -153,7 +154,7 @@ impl Hqp {
     ) {
         let better = match *best {
             None => true,
-            Some((_, _, t)) if self.bland => cand.2 < t - 1e-12,
+            Some((_, _, t)) if self.search.bland => cand.2 < t - 1e-12,
             Some((bj, _, t)) => cand.2 < t || (cand.2 == t && cand.0 < bj),
         };
         if better {

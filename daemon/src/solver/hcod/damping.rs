@@ -7,23 +7,23 @@ impl Hqp {
     /// The common weight w when level k's rows are `w·x_i = e_i` equalities, one for every
     /// variable.
     pub(super) fn identity_level(&mut self, k: usize) -> Option<f64> {
-        let (n, s) = (self.n, self.cap.vars);
-        let (r0, r1) = (self.level_start[k], self.level_start[k + 1]);
+        let (n, s) = (self.prob.n, self.cap.vars);
+        let (r0, r1) = (self.prob.level_start[k], self.prob.level_start[k + 1]);
         if r1 - r0 != n {
             return None;
         }
-        self.seen[..n].fill(false);
+        self.work.seen[..n].fill(false);
         let mut w = None;
         for j in r0..r1 {
-            if self.lo[j] != self.hi[j] {
+            if self.prob.lo[j] != self.prob.hi[j] {
                 return None;
             }
             let u = self.unit_of(j);
-            if u == NONE || self.seen[u as usize] {
+            if u == NONE || self.work.seen[u as usize] {
                 return None;
             }
-            self.seen[u as usize] = true;
-            let v = self.a[j * s + u as usize];
+            self.work.seen[u as usize] = true;
+            let v = self.prob.a[j * s + u as usize];
             match w {
                 None => w = Some(v),
                 Some(x) if x == v => {}
@@ -38,17 +38,17 @@ impl Hqp {
     /// (its damping is closed-form).
     pub(super) fn build_damping_rows(&mut self) {
         let mut next = 0usize;
-        for k in 0..self.p {
-            self.dstart[k] = next;
-            self.dlen[k] = 0;
-            self.dend[k] = next;
+        for k in 0..self.prob.p {
+            self.prob.dstart[k] = next;
+            self.prob.dlen[k] = 0;
+            self.prob.dend[k] = next;
             let eta = self.damping_of(k);
-            if eta <= 0.0 || (k + 1 == self.p && self.ident_last.is_some()) {
+            if eta <= 0.0 || (k + 1 == self.prob.p && self.fac.ident_last.is_some()) {
                 continue;
             }
-            let eq = self.level_rows(k).filter(|&j| self.lo[j] == self.hi[j]).count();
+            let eq = self.level_rows(k).filter(|&j| self.prob.lo[j] == self.prob.hi[j]).count();
             next += eq.min(self.cap.rows - next);
-            self.dend[k] = next;
+            self.prob.dend[k] = next;
             self.build_damping_level(k, next);
         }
     }
@@ -62,22 +62,22 @@ impl Hqp {
     /// that add less than `rank_tol` are dependent and add none. `end`: the end of the level's
     /// room in the damping region.
     pub(super) fn build_damping_level(&mut self, k: usize, end: usize) {
-        let (n, s) = (self.n, self.cap.vars);
+        let (n, s) = (self.prob.n, self.cap.vars);
         let eta = self.damping_of(k);
         // Q: an orthonormal basis of the binding rows above (in `zbuf`); the last level is
         // damped in its rows' span (nothing below it could be affected; for a full-rank level,
         // such as a posture, that is η²‖x‖²).
         let mut nq = 0usize;
-        let above = if k + 1 == self.p { 0 } else { self.level_start[k] };
+        let above = if k + 1 == self.prob.p { 0 } else { self.prob.level_start[k] };
         for j in 0..above {
-            let binds = self.lo[j] == self.hi[j] || self.bind_at[j] <= k as u16;
-            if !binds || self.row_norm[j] == 0.0 || nq == n {
+            let binds = self.prob.lo[j] == self.prob.hi[j] || self.prob.bind_at[j] <= k as u16;
+            if !binds || self.prob.row_norm[j] == 0.0 || nq == n {
                 continue;
             }
-            let inv = 1.0 / self.row_norm[j];
-            let (head, tail) = self.zbuf.split_at_mut(nq * s);
+            let inv = 1.0 / self.prob.row_norm[j];
+            let (head, tail) = self.fac.zbuf.split_at_mut(nq * s);
             let v = &mut tail[..n];
-            for (vc, ac) in v.iter_mut().zip(&self.a[j * s..j * s + n]) {
+            for (vc, ac) in v.iter_mut().zip(&self.prob.a[j * s..j * s + n]) {
                 *vc = ac * inv;
             }
             // A second pass only where the first cancelled most of the row (the DGKS
@@ -98,27 +98,27 @@ impl Hqp {
                 nq += 1;
             }
         }
-        let start = self.dstart[k];
+        let start = self.prob.dstart[k];
         let mut next = start;
-        for j in self.level_start[k]..self.level_start[k + 1] {
-            if self.lo[j] != self.hi[j] || self.row_norm[j] == 0.0 || next == end {
+        for j in self.prob.level_start[k]..self.prob.level_start[k + 1] {
+            if self.prob.lo[j] != self.prob.hi[j] || self.prob.row_norm[j] == 0.0 || next == end {
                 continue;
             }
-            let d = self.drow0 + next;
-            let inv = 1.0 / self.row_norm[j];
-            let (head, tail) = self.a.split_at_mut(d * s);
+            let d = self.prob.drow0 + next;
+            let inv = 1.0 / self.prob.row_norm[j];
+            let (head, tail) = self.prob.a.split_at_mut(d * s);
             let v = &mut tail[..n];
             for (vc, ac) in v.iter_mut().zip(&head[j * s..j * s + n]) {
                 *vc = ac * inv;
             }
             for pass in 0..2 {
                 for i in 0..nq {
-                    let u = &self.zbuf[i * s..i * s + n];
+                    let u = &self.fac.zbuf[i * s..i * s + n];
                     let f = dot(u, v);
                     axpy(v, -f, u);
                 }
                 for i in start..next {
-                    let u = &head[(self.drow0 + i) * s..(self.drow0 + i) * s + n];
+                    let u = &head[(self.prob.drow0 + i) * s..(self.prob.drow0 + i) * s + n];
                     let f = dot(u, v);
                     axpy(v, -f, u);
                 }
@@ -133,22 +133,22 @@ impl Hqp {
             v.iter_mut().for_each(|c| *c /= nv);
             next += 1;
         }
-        self.dlen[k] = next - start;
+        self.prob.dlen[k] = next - start;
         trace!("  damping of level {k}: {nq} binding rows above, {} rows", next - start);
         // Scale to η (the basis is used unscaled while it is built).
         for i in start..next {
-            let d = self.drow0 + i;
-            for vc in &mut self.a[d * s..d * s + n] {
+            let d = self.prob.drow0 + i;
+            for vc in &mut self.prob.a[d * s..d * s + n] {
                 *vc *= eta;
             }
-            self.lo[d] = 0.0;
-            self.hi[d] = 0.0;
-            self.state[d] = RowState::Equality;
-            self.target[d] = 0.0;
-            self.row_norm[d] = eta;
-            self.frozen_by[d] = UNFROZEN;
+            self.prob.lo[d] = 0.0;
+            self.prob.hi[d] = 0.0;
+            self.act.state[d] = RowState::Equality;
+            self.act.target[d] = 0.0;
+            self.prob.row_norm[d] = eta;
+            self.act.frozen_by[d] = UNFROZEN;
             // A rebuilt row's coefficients are new: its unit-column cache (of this solve) too.
-            self.unit_gen[d] = self.generation.wrapping_sub(1);
+            self.prob.unit_gen[d] = self.prob.generation.wrapping_sub(1);
         }
     }
 
@@ -165,52 +165,54 @@ impl Hqp {
     /// bounds while the stage is searched again: consistent by construction); no rebuild
     /// follows that.
     pub(super) fn rebind(&mut self, k: usize, rebinds: usize) -> bool {
-        if self.dend[k] == self.dstart[k] || k + 1 == self.p {
+        if self.prob.dend[k] == self.prob.dstart[k] || k + 1 == self.prob.p {
             return false; // not damped by rows, or not projected
         }
         let kk = k as u16;
         let left = |h: &Self, j: usize| {
-            h.lo[j] != h.hi[j] && h.bind_at[j] <= kk && h.state[j] == RowState::Inactive
+            h.prob.lo[j] != h.prob.hi[j]
+                && h.prob.bind_at[j] <= kk
+                && h.act.state[j] == RowState::Inactive
         };
         let mut changed = false;
         if rebinds < MAX_REBINDS {
-            for j in 0..self.level_start[k] {
-                let b = if self.state[j] != RowState::Inactive
-                    && self.frozen_by[j] != UNFROZEN
-                    && self.shapes[j]
+            for j in 0..self.prob.level_start[k] {
+                let b = if self.act.state[j] != RowState::Inactive
+                    && self.act.frozen_by[j] != UNFROZEN
+                    && self.prob.shapes[j]
                 {
-                    self.frozen_by[j]
+                    self.act.frozen_by[j]
                 } else {
                     UNFROZEN
                 };
-                if b != self.bind_at[j] && (b <= kk || self.bind_at[j] <= kk) {
+                if b != self.prob.bind_at[j] && (b <= kk || self.prob.bind_at[j] <= kk) {
                     changed = true;
                 }
-                self.bind_at[j] = b;
+                self.prob.bind_at[j] = b;
             }
-        } else if (0..self.level_start[k]).any(|j| left(self, j)) {
+        } else if (0..self.prob.level_start[k]).any(|j| left(self, j)) {
             changed = true;
             let strict = rebinds > MAX_REBINDS;
-            for j in 0..self.level_start[k] {
+            for j in 0..self.prob.level_start[k] {
                 if strict {
-                    let above = self.state[j] != RowState::Inactive
-                        && usize::from(self.frozen_by[j]) < k
-                        && self.shapes[j];
-                    self.bind_at[j] = if above { self.frozen_by[j] } else { UNFROZEN };
+                    let above = self.act.state[j] != RowState::Inactive
+                        && usize::from(self.act.frozen_by[j]) < k
+                        && self.prob.shapes[j];
+                    self.prob.bind_at[j] = if above { self.act.frozen_by[j] } else { UNFROZEN };
                 } else if left(self, j) {
-                    self.bind_at[j] = UNFROZEN;
+                    self.prob.bind_at[j] = UNFROZEN;
                 }
             }
         }
         if changed {
-            self.build_damping_level(k, self.dend[k]);
+            self.build_damping_level(k, self.prob.dend[k]);
         }
         changed
     }
 
     /// Level k's damping rows (indices into the rows).
     pub(super) fn damping_rows(&self, k: usize) -> std::ops::Range<usize> {
-        let d = self.drow0 + self.dstart[k];
-        d..d + self.dlen[k]
+        let d = self.prob.drow0 + self.prob.dstart[k];
+        d..d + self.prob.dlen[k]
     }
 }

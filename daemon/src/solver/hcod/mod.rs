@@ -51,160 +51,32 @@ mod factor;
 mod kernels;
 mod primal;
 mod search;
+mod state;
 mod types;
 
 use kernels::*;
+use state::*;
 pub use types::*;
 
 /// The solver. See the module docs.
 #[derive(Debug, Clone)]
 pub struct Hqp {
+    /// The largest problem: everything is allocated for it.
     cap: Capacity,
+    /// Tolerances and the default damping.
     settings: Settings,
-    n: usize,
-    p: usize,
-    /// Row range of level k: level_start[k]..level_start[k + 1].
-    level_start: Vec<usize>,
-    /// Rows, row-major, stride `cap.vars`: the problem's rows first (`0..cap.rows`), then the
-    /// damping rows the solver makes for damped levels (`drow0..`, see `build_damping_rows`).
-    a: Vec<f64>,
-    lo: Vec<f64>,
-    hi: Vec<f64>,
-    /// Index of the first damping row in `a` (= `cap.rows`).
-    drow0: usize,
-    /// Damping rows of level k: `drow0 + dstart[k] ..` `+ dlen[k]`.
-    dstart: Vec<usize>,
-    dlen: Vec<usize>,
-    /// The objective a row was frozen by when the damping below it was last built (`UNFROZEN`:
-    /// none): the row binds for the damping of damped level k when this is ≤ k (see
-    /// `build_damping_level`). Kept from solve to solve, updated when a damped level is
-    /// certified.
-    bind_at: Vec<u16>,
-    /// Whether a row, when it binds, shapes the damping below ([`Hqp::set_shapes_damping`]).
-    shapes: Vec<bool>,
-    /// End of level k's room in the damping region.
-    dend: Vec<usize>,
-    // Active set.
-    state: Vec<RowState>,
-    /// The objective (stage) that froze each row in this solve, `UNFROZEN` if none: a frozen row
-    /// keeps its value for every lower objective and is no removal candidate there.
-    frozen_by: Vec<u16>,
-    /// Removals of each row for objective `removal_stage` in the current solve (anti-cycling).
-    removals: Vec<u8>,
-    removal_stage: Vec<u16>,
-    /// The value a row is held at: its bound (or 0 for a damping row) until its level is
-    /// certified, then, for rows that did not reach it, the achieved value.
-    target: Vec<f64>,
-    row_norm: Vec<f64>,
-    warm_valid: bool,
-    /// Damping per level set by [`Hqp::set_damping`] (`None`: the default).
-    damping: Vec<Option<f64>>,
-    // Decomposition. Active rows are packed by level into slots; `h` holds them in Y
-    // coordinates, column-major (stride `rs`). Y = H_0 H_1 … is kept as the Householder
-    // vectors `rv` (vector c acts on columns c..n). Per level: rank rows first, then the
-    // dependent rows, whose entries in the level's columns hold the left reflectors W_k.
-    /// Slot stride of `h` (room for every problem row and every damping row).
-    rs: usize,
-    /// Row index of each slot.
-    arow: Vec<usize>,
-    /// Slots of level k: `lstart[k]..lstart[k + 1]`.
-    lstart: Vec<usize>,
-    block: Vec<bool>,
-    /// First level in block form (p: none).
-    first_block: usize,
-    /// The last level when its active rows are `w·x_i = e` for every variable once (an
-    /// identity posture, common weight w): its block is the remaining basis itself, times w,
-    /// so it needs no factorisation (L = w I, W built from that basis).
-    ortho: Option<f64>,
-    /// This solve's last level is such an identity level (weight w) and the fast path is on:
-    /// its damping is then `η²‖x‖²` handled in closed form, without damping rows.
-    ident_last: Option<f64>,
-    /// Scratch flags (one per variable).
-    seen: Vec<bool>,
-    /// Whether an identity last level skips its factorisation (tests compare both ways).
-    identity_fast_path: bool,
-    rank: Vec<usize>,
-    coff: Vec<usize>,
-    h: Vec<f64>,
-    /// Left reflector of column c (W): its first entry (the rest lives in `h`) and β.
-    wv0: Vec<f64>,
-    wbeta: Vec<f64>,
-    /// Right reflectors in use (the columns of Y built so far).
-    nref: usize,
-    rv: Vec<f64>,
-    rbeta: Vec<f64>,
-    /// Largest |multiplier|·‖row‖ of the last `multipliers` call.
-    lmax: f64,
-    /// Rounding noise of the objective's gradient and, through the solves, of a multiplier
-    /// (times its row's norm) in the last `multipliers` call.
-    gnoise: f64,
-    lnoise: f64,
-    /// Of the last `multipliers` call's gradient, the part the rows above take up (relative),
-    /// and per level its value when the level was certified (see [`Hqp::pressure`]).
-    last_pressure: f64,
-    pressure: Vec<f64>,
-    /// Relative size of pivot c: its tail norm over its row's norm (≥ `rank_tol`).
-    prel: Vec<f64>,
-    /// Basis of the remaining freedom of a block level (f columns of length n).
-    zbuf: Vec<f64>,
-    /// Squared tail norms of the pivot candidates (downdated) and their values when last
-    /// computed exactly.
-    nrm: Vec<f64>,
-    nrm0: Vec<f64>,
-    /// Scratch of `reflect_rows` (one entry per slot).
-    wk: Vec<f64>,
-    /// The saved left-reflector vectors of a level while `restore_w` undoes them.
-    wsave: Vec<f64>,
-    /// Per row: column of its only non-zero coefficient (`NONE` if several), valid when
-    /// `unit_gen` equals `generation` (one count per solve).
-    unit: Vec<u32>,
-    unit_gen: Vec<u64>,
-    generation: u64,
-    /// Force a fresh decomposition after every change (for tests of the updates).
-    always_decompose: bool,
-    updates: usize,
-    pending: Pending,
-    // The search.
-    /// Levels below `stage` are certified (their objective optimal and fixed).
-    stage: usize,
-    /// x equals the primal of the current active set (Y y, trailing block 0).
-    x_full: bool,
-    /// Stage during which the active set last changed (the stages certified before it are
-    /// checked again at the end).
-    last_change_stage: usize,
-    /// Bland's rule in effect (see [`BLAND_AFTER_STILL`]).
-    bland: bool,
-    /// Active-set changes since x last moved.
-    still: usize,
-    /// The current stage steps towards the primal of its own levels only (see `solve`);
-    /// otherwise towards the primal of every level.
-    restricted: bool,
-    /// The row the last active-set change removed (`usize::MAX` after any other change).
-    just_removed: usize,
-    /// Level costs (violations and damping rows, squared) when each level was certified.
-    cert_cost: Vec<f64>,
-    // Vectors.
-    x: Vec<f64>,
-    xp: Vec<f64>,
-    y: Vec<f64>,
-    dir: Vec<f64>,
-    rho: Vec<f64>,
-    mu: Vec<f64>,
-    g: Vec<f64>,
-    tmp: Vec<f64>,
-    /// Multipliers (by slot) of the last `multipliers` call.
-    lam: Vec<f64>,
-    /// Residuals of the objective level's slots of the last `multipliers` call.
-    res: Vec<f64>,
-    /// Targets of a level's slots, transformed by its W (primal scratch).
-    ev: Vec<f64>,
-    // Results.
-    iterations: usize,
-    changes: usize,
-    decompositions: usize,
-    status: SolveStatus,
-    /// Times the last solve went back to a stage refused by the final check.
-    restarts: usize,
+    /// The hierarchy, its rows and bounds.
+    prob: Problem,
+    /// The active set.
+    act: ActiveSet,
+    /// The decomposition of the active rows.
+    fac: Factorisation,
+    /// The staged search.
+    search: Search,
+    /// The point and the vectors of a solve.
+    work: Work,
+    /// What the last solve did.
+    stats: Stats,
 }
 
 impl Hqp {
@@ -222,84 +94,96 @@ impl Hqp {
         Ok(Self {
             cap,
             settings,
-            n: 0,
-            p: 0,
-            level_start: vec![0; nl + 1],
-            a: vec![0.0; nr * nv],
-            lo: vec![0.0; nr],
-            hi: vec![0.0; nr],
-            drow0: cap.rows,
-            dstart: vec![0; nl],
-            dlen: vec![0; nl],
-            bind_at: vec![UNFROZEN; nr],
-            shapes: vec![true; nr],
-            dend: vec![0; nl],
-            state: vec![RowState::Inactive; nr],
-            frozen_by: vec![UNFROZEN; nr],
-            removals: vec![0; nr],
-            removal_stage: vec![u16::MAX; nr],
-            target: vec![0.0; nr],
-            row_norm: vec![0.0; nr],
-            warm_valid: false,
-            damping: vec![None; nl],
-            rs: nr,
-            arow: vec![0; nr],
-            lstart: vec![0; nl + 1],
-            block: vec![false; nl],
-            first_block: 0,
-            ortho: None,
-            ident_last: None,
-            seen: vec![false; nv],
-            identity_fast_path: true,
-            rank: vec![0; nl],
-            coff: vec![0; nl + 1],
-            h: vec![0.0; nr * nv],
-            wv0: vec![0.0; nv],
-            wbeta: vec![0.0; nv],
-            nref: 0,
-            rv: vec![0.0; nv * nv],
-            rbeta: vec![0.0; nv],
-            prel: vec![1.0; nv],
-            lmax: 0.0,
-            gnoise: 0.0,
-            lnoise: 0.0,
-            last_pressure: 0.0,
-            pressure: vec![0.0; nl],
-            zbuf: vec![0.0; nv * nv],
-            nrm: vec![0.0; nr],
-            nrm0: vec![0.0; nr],
-            wk: vec![0.0; nr],
-            wsave: vec![0.0; nr * nv],
-            unit: vec![NONE; nr],
-            unit_gen: vec![0; nr],
-            generation: 0,
-            always_decompose: false,
-            updates: 0,
-            pending: Pending::Nothing,
-            stage: 0,
-            x_full: false,
-            last_change_stage: 0,
-            bland: false,
-            still: 0,
-            restricted: false,
-            just_removed: usize::MAX,
-            cert_cost: vec![0.0; nl],
-            x: vec![0.0; nv],
-            xp: vec![0.0; nv],
-            y: vec![0.0; nv],
-            dir: vec![0.0; nv],
-            rho: vec![0.0; nv],
-            mu: vec![0.0; nv],
-            g: vec![0.0; nv],
-            tmp: vec![0.0; nv],
-            lam: vec![0.0; nr],
-            res: vec![0.0; nr],
-            ev: vec![0.0; nr],
-            iterations: 0,
-            changes: 0,
-            decompositions: 0,
-            status: SolveStatus::Optimal,
-            restarts: 0,
+            prob: Problem {
+                n: 0,
+                p: 0,
+                level_start: vec![0; nl + 1],
+                a: vec![0.0; nr * nv],
+                lo: vec![0.0; nr],
+                hi: vec![0.0; nr],
+                drow0: cap.rows,
+                dstart: vec![0; nl],
+                dlen: vec![0; nl],
+                bind_at: vec![UNFROZEN; nr],
+                shapes: vec![true; nr],
+                dend: vec![0; nl],
+                row_norm: vec![0.0; nr],
+                damping: vec![None; nl],
+                unit: vec![NONE; nr],
+                unit_gen: vec![0; nr],
+                generation: 0,
+            },
+            act: ActiveSet {
+                state: vec![RowState::Inactive; nr],
+                frozen_by: vec![UNFROZEN; nr],
+                removals: vec![0; nr],
+                removal_stage: vec![u16::MAX; nr],
+                target: vec![0.0; nr],
+                warm_valid: false,
+            },
+            fac: Factorisation {
+                rs: nr,
+                arow: vec![0; nr],
+                lstart: vec![0; nl + 1],
+                block: vec![false; nl],
+                first_block: 0,
+                ortho: None,
+                ident_last: None,
+                identity_fast_path: true,
+                rank: vec![0; nl],
+                coff: vec![0; nl + 1],
+                h: vec![0.0; nr * nv],
+                wv0: vec![0.0; nv],
+                wbeta: vec![0.0; nv],
+                nref: 0,
+                rv: vec![0.0; nv * nv],
+                rbeta: vec![0.0; nv],
+                prel: vec![1.0; nv],
+                zbuf: vec![0.0; nv * nv],
+                nrm: vec![0.0; nr],
+                nrm0: vec![0.0; nr],
+                wk: vec![0.0; nr],
+                wsave: vec![0.0; nr * nv],
+                always_decompose: false,
+                updates: 0,
+                pending: Pending::Nothing,
+            },
+            search: Search {
+                lmax: 0.0,
+                gnoise: 0.0,
+                lnoise: 0.0,
+                last_pressure: 0.0,
+                pressure: vec![0.0; nl],
+                stage: 0,
+                x_full: false,
+                last_change_stage: 0,
+                bland: false,
+                still: 0,
+                restricted: false,
+                just_removed: usize::MAX,
+                cert_cost: vec![0.0; nl],
+            },
+            work: Work {
+                seen: vec![false; nv],
+                x: vec![0.0; nv],
+                xp: vec![0.0; nv],
+                y: vec![0.0; nv],
+                dir: vec![0.0; nv],
+                rho: vec![0.0; nv],
+                mu: vec![0.0; nv],
+                g: vec![0.0; nv],
+                tmp: vec![0.0; nv],
+                lam: vec![0.0; nr],
+                res: vec![0.0; nr],
+                ev: vec![0.0; nr],
+            },
+            stats: Stats {
+                iterations: 0,
+                changes: 0,
+                decompositions: 0,
+                status: SolveStatus::Optimal,
+                restarts: 0,
+            },
         })
     }
 
@@ -314,37 +198,37 @@ impl Hqp {
         if n == 0 || n > self.cap.vars || p > self.cap.levels || rows > self.cap.rows {
             return Err(SetupError::ExceedsCapacity { vars: n, levels: p, rows });
         }
-        let same = n == self.n
-            && p == self.p
+        let same = n == self.prob.n
+            && p == self.prob.p
             && rows_per_level
                 .iter()
                 .enumerate()
-                .all(|(k, &m)| self.level_start[k + 1] - self.level_start[k] == m);
-        self.n = n;
-        self.p = p;
-        self.level_start[0] = 0;
+                .all(|(k, &m)| self.prob.level_start[k + 1] - self.prob.level_start[k] == m);
+        self.prob.n = n;
+        self.prob.p = p;
+        self.prob.level_start[0] = 0;
         for (k, &m) in rows_per_level.iter().enumerate() {
-            self.level_start[k + 1] = self.level_start[k] + m;
+            self.prob.level_start[k + 1] = self.prob.level_start[k] + m;
         }
         if !same {
-            self.warm_valid = false;
+            self.act.warm_valid = false;
         }
         Ok(())
     }
 
     /// Number of variables.
     pub fn n(&self) -> usize {
-        self.n
+        self.prob.n
     }
 
     /// Number of levels.
     pub fn levels(&self) -> usize {
-        self.p
+        self.prob.p
     }
 
     /// Rows of level `k` (global row indices).
     pub fn level_rows(&self, k: usize) -> std::ops::Range<usize> {
-        self.level_start[k]..self.level_start[k + 1]
+        self.prob.level_start[k]..self.prob.level_start[k + 1]
     }
 
     /// Set row `j` (global index): coefficients `a` (length n) and bounds (±∞ allowed).
@@ -353,40 +237,40 @@ impl Hqp {
     /// If `j` or `a.len()` do not match the shape.
     #[track_caller]
     pub fn set_row(&mut self, j: usize, a: &[f64], lo: f64, hi: f64) {
-        assert!(j < self.level_start[self.p], "row {j} out of range");
-        assert_eq!(a.len(), self.n, "row length");
+        assert!(j < self.prob.level_start[self.prob.p], "row {j} out of range");
+        assert_eq!(a.len(), self.prob.n, "row length");
         let s = self.cap.vars;
-        self.a[j * s..j * s + self.n].copy_from_slice(a);
-        self.lo[j] = lo;
-        self.hi[j] = hi;
+        self.prob.a[j * s..j * s + self.prob.n].copy_from_slice(a);
+        self.prob.lo[j] = lo;
+        self.prob.hi[j] = hi;
     }
 
     /// Coefficients of row `j` (length n).
     pub fn row(&self, j: usize) -> &[f64] {
         let s = self.cap.vars;
-        &self.a[j * s..j * s + self.n]
+        &self.prob.a[j * s..j * s + self.prob.n]
     }
 
     /// Mutable coefficients of row `j` (length n).
     pub fn row_mut(&mut self, j: usize) -> &mut [f64] {
         let s = self.cap.vars;
-        &mut self.a[j * s..j * s + self.n]
+        &mut self.prob.a[j * s..j * s + self.prob.n]
     }
 
     /// Set the bounds of row `j`.
     pub fn set_bounds(&mut self, j: usize, lo: f64, hi: f64) {
-        self.lo[j] = lo;
-        self.hi[j] = hi;
+        self.prob.lo[j] = lo;
+        self.prob.hi[j] = hi;
     }
 
     /// Forget the active set: the next solve starts cold (equalities only).
     pub fn reset_active_set(&mut self) {
-        self.warm_valid = false;
+        self.act.warm_valid = false;
     }
 
     /// The solution of the last solve.
     pub fn x(&self) -> &[f64] {
-        &self.x[..self.n]
+        &self.work.x[..self.prob.n]
     }
 
     /// How hard level k presses against the levels above in the last solve, 0 to 1: at its
@@ -396,7 +280,7 @@ impl Hqp {
     /// limit, the velocity limits or a higher task; 1 for an unmet level that neither takes
     /// up (a zero Jacobian). A function of the level and the levels above only.
     pub fn pressure(&self, k: usize) -> f64 {
-        self.pressure.get(k).copied().unwrap_or(0.0)
+        self.search.pressure.get(k).copied().unwrap_or(0.0)
     }
 
     /// Whether row j, when it binds, takes its direction out of the damping of the damped
@@ -405,7 +289,7 @@ impl Hqp {
     /// a joint velocity limit, should not: a damped level that reaches it means its damping was
     /// too weak there, and projecting it out would let it stay at the limit (bang-bang).
     pub fn set_shapes_damping(&mut self, j: usize, yes: bool) {
-        self.shapes[j] = yes;
+        self.prob.shapes[j] = yes;
     }
 
     /// Whether row j bound for the damping of level k in the last solve (see
@@ -413,65 +297,65 @@ impl Hqp {
     /// an objective at or above level k needed (non-zero multiplier). None binds for the last
     /// level, whose damping is not projected (nothing is below it).
     pub fn binds_for(&self, j: usize, k: usize) -> bool {
-        k + 1 < self.p
-            && j < self.level_start[k]
-            && (self.lo[j] == self.hi[j] || self.bind_at[j] <= k as u16)
+        k + 1 < self.prob.p
+            && j < self.prob.level_start[k]
+            && (self.prob.lo[j] == self.prob.hi[j] || self.prob.bind_at[j] <= k as u16)
     }
 
     /// Active-set state of row `j` after the last solve.
     pub fn row_state(&self, j: usize) -> RowState {
-        self.state[j]
+        self.act.state[j]
     }
 
     /// Rank of level `k`'s active rows in the last decomposition.
     pub fn rank(&self, k: usize) -> usize {
-        self.rank[k]
+        self.fac.rank[k]
     }
 
     /// Iterations of the last solve.
     pub fn iterations(&self) -> usize {
-        self.iterations
+        self.stats.iterations
     }
 
     /// Active-set changes (additions + removals) of the last solve.
     pub fn changes(&self) -> usize {
-        self.changes
+        self.stats.changes
     }
 
     /// Active-set changes of the last solve applied as updates (no fresh decomposition).
     pub fn updates(&self) -> usize {
-        self.updates
+        self.fac.updates
     }
 
     /// Times the last solve went back to a stage whose certificate the final check refused
     /// (see [`Hqp::solve`]); 0 in a search that never needed it.
     pub fn restarts(&self) -> usize {
-        self.restarts
+        self.stats.restarts
     }
 
     /// Whether the last solve switched to Bland's rule (a row removed twice for one objective:
     /// a degenerate search that could have cycled).
     pub fn used_bland_rule(&self) -> bool {
-        self.bland
+        self.search.bland
     }
 
     /// Decompose afresh after every active-set change instead of updating (tests compare the
     /// two; the results agree to rounding).
     #[doc(hidden)]
     pub fn set_always_decompose(&mut self, on: bool) {
-        self.always_decompose = on;
+        self.fac.always_decompose = on;
     }
 
     /// Factor an identity last level like any other (tests compare the two; they agree to
     /// rounding).
     #[doc(hidden)]
     pub fn set_identity_fast_path(&mut self, on: bool) {
-        self.identity_fast_path = on;
+        self.fac.identity_fast_path = on;
     }
 
     /// Decompositions built in the last solve (one per active-set change that needed one).
     pub fn decompositions(&self) -> usize {
-        self.decompositions
+        self.stats.decompositions
     }
 
     /// Damp level `k` with factor `eta` ≥ 0 (0: exact), overriding
@@ -490,38 +374,38 @@ impl Hqp {
     /// `rebind`); for an identity last level (the posture) `V = I` and the term is `η²‖x‖²`,
     /// handled in closed form. A negative or non-finite `eta` counts as 0.
     pub fn set_damping(&mut self, k: usize, eta: f64) {
-        if k < self.damping.len() {
-            self.damping[k] = Some(if eta.is_finite() && eta > 0.0 { eta } else { 0.0 });
+        if k < self.prob.damping.len() {
+            self.prob.damping[k] = Some(if eta.is_finite() && eta > 0.0 { eta } else { 0.0 });
         }
     }
 
     /// Back to the default damping on every level.
     pub fn clear_damping(&mut self) {
-        self.damping.fill(None);
+        self.prob.damping.fill(None);
     }
 
     /// Damping in effect at level k.
     pub fn damping_of(&self, k: usize) -> f64 {
-        match self.damping.get(k).copied().flatten() {
+        match self.prob.damping.get(k).copied().flatten() {
             Some(eta) => eta,
-            None if k + 1 == self.p => self.settings.last_level_damping,
+            None if k + 1 == self.prob.p => self.settings.last_level_damping,
             None => 0.0,
         }
     }
 
     /// Status of the last solve.
     pub fn status(&self) -> SolveStatus {
-        self.status
+        self.stats.status
     }
 
     /// Bounds `(lo, hi)` of row j.
     pub fn bounds(&self, j: usize) -> (f64, f64) {
-        (self.lo[j], self.hi[j])
+        (self.prob.lo[j], self.prob.hi[j])
     }
 
     /// `a_j · x` for the last solution.
     pub fn row_value(&self, j: usize) -> f64 {
-        self.dot_row(j, &self.x)
+        self.dot_row(j, &self.work.x)
     }
 
     /// Signed violation of row j at the last solution (> 0 above hi, < 0 below lo).
@@ -530,7 +414,7 @@ impl Hqp {
             return 0.0;
         }
         let v = self.row_value(j);
-        (v - self.hi[j]).max(0.0) - (self.lo[j] - v).max(0.0)
+        (v - self.prob.hi[j]).max(0.0) - (self.prob.lo[j] - v).max(0.0)
     }
 
     /// Norm of level k's violations at the last solution.
@@ -541,22 +425,22 @@ impl Hqp {
     /// Row j has no finite bound (a free slot): never violated, never active.
     #[inline]
     pub(super) fn unbounded(&self, j: usize) -> bool {
-        self.lo[j] == f64::NEG_INFINITY && self.hi[j] == f64::INFINITY
+        self.prob.lo[j] == f64::NEG_INFINITY && self.prob.hi[j] == f64::INFINITY
     }
 
     pub(super) fn dot_row(&self, j: usize, v: &[f64]) -> f64 {
         let s = self.cap.vars;
-        dot(&self.a[j * s..j * s + self.n], &v[..self.n])
+        dot(&self.prob.a[j * s..j * s + self.prob.n], &v[..self.prob.n])
     }
 
     /// Take `from`'s warm start (active set, binding rows and previous solution), to replay a
     /// solve (the step benchmark's `HIK_STEP_REPLAY`).
     #[doc(hidden)]
     pub fn copy_warm_state(&mut self, from: &Hqp) {
-        self.state.clone_from(&from.state);
-        self.bind_at.clone_from(&from.bind_at);
-        self.x.clone_from(&from.x);
-        self.warm_valid = from.warm_valid;
+        self.act.state.clone_from(&from.act.state);
+        self.prob.bind_at.clone_from(&from.prob.bind_at);
+        self.work.x.clone_from(&from.work.x);
+        self.act.warm_valid = from.act.warm_valid;
     }
 
     /// Rebuild the decomposition and the primal of the current active set, as after a solve
