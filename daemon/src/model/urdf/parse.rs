@@ -1,243 +1,18 @@
-//! Reading a URDF into a [`RobotDescription`]: a validated tree, links in depth-first order.
-//!
-//! Start-up only (it allocates freely). Tolerated, as found in real robot files: `<gazebo>`,
-//! `<transmission>` and `<visual>` elements (ignored), `package://` mesh URIs (kept as
-//! written), `<mimic>` on fixed joints (ignored). Refused with a precise [`UrdfError`]: a text
-//! that is not URDF, duplicate link or joint names, a joint whose parent or child link is
-//! missing, a link with two parents, a cycle, several roots, joint types hik does not model
-//! (floating, planar, spherical) and unknown ones, zero axes, non-finite numbers.
+//! URDF text to a checked [`RobotDescription`]: the joint types first (for a message that names
+//! the joint), then urdf-rs, then the tree (names, parents, roots, cycles, axes, numbers).
 
 use std::collections::{HashMap, HashSet};
 
-use hik_config::facts::{
-    CylinderCapsule, JointFacts, JointKind, LimitFacts, LinkFacts, MimicFacts, RobotFacts,
-};
-use nalgebra::{IsometryMatrix3, Point3, Rotation3, Translation3, Vector3};
+use hik_config::facts::{JointKind, LimitFacts, MimicFacts};
+use nalgebra::{IsometryMatrix3, Rotation3, Translation3, Vector3};
 
-/// Why a URDF was refused. `file` is the name the user gave.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[non_exhaustive]
-pub enum UrdfError {
-    /// The file could not be read.
-    #[error("{file}: cannot read: {reason}")]
-    Io {
-        /// File name.
-        file: String,
-        /// OS error.
-        reason: String,
-    },
-    /// Not a URDF document at all.
-    #[error("{file}: not a URDF file: {reason}")]
-    NotUrdf {
-        /// File name.
-        file: String,
-        /// What is wrong.
-        reason: String,
-    },
-    /// XML that urdf-rs could not read as a robot.
-    #[error("{file}: invalid URDF: {reason}")]
-    Invalid {
-        /// File name.
-        file: String,
-        /// The parser's message.
-        reason: String,
-    },
-    /// A joint type that hik does not model.
-    #[error(
-        "{file}: joint \"{joint}\": type \"{kind}\" is not supported (revolute, continuous, prismatic, fixed)"
-    )]
-    UnsupportedJointType {
-        /// File name.
-        file: String,
-        /// The joint.
-        joint: String,
-        /// Its type.
-        kind: String,
-    },
-    /// Two links or two joints with one name.
-    #[error("{file}: duplicate {what} name \"{name}\"")]
-    Duplicate {
-        /// File name.
-        file: String,
-        /// "link" or "joint".
-        what: &'static str,
-        /// The name.
-        name: String,
-    },
-    /// A joint names a link that does not exist.
-    #[error("{file}: joint \"{joint}\": {role} link \"{link}\" does not exist")]
-    MissingLink {
-        /// File name.
-        file: String,
-        /// The joint.
-        joint: String,
-        /// "parent" or "child".
-        role: &'static str,
-        /// The missing link.
-        link: String,
-    },
-    /// A link is the child of two joints.
-    #[error("{file}: link \"{link}\" is the child of two joints, \"{first}\" and \"{second}\"")]
-    TwoParents {
-        /// File name.
-        file: String,
-        /// The link.
-        link: String,
-        /// First joint.
-        first: String,
-        /// Second joint.
-        second: String,
-    },
-    /// The joints form a cycle.
-    #[error("{file}: the joints form a cycle through links {links}")]
-    Cycle {
-        /// File name.
-        file: String,
-        /// Links on the cycle, " → "-separated.
-        links: String,
-    },
-    /// Not exactly one root link.
-    #[error("{file}: {reason}")]
-    Roots {
-        /// File name.
-        file: String,
-        /// What is wrong.
-        reason: String,
-    },
-    /// A bad number or axis.
-    #[error("{file}: joint \"{joint}\": {reason}")]
-    BadJoint {
-        /// File name.
-        file: String,
-        /// The joint.
-        joint: String,
-        /// What is wrong.
-        reason: String,
-    },
-    /// A bad collision element.
-    #[error("{file}: link \"{link}\": {reason}")]
-    BadLink {
-        /// File name.
-        file: String,
-        /// The link.
-        link: String,
-        /// What is wrong.
-        reason: String,
-    },
-    /// `root` names no link, or a joint mimics a joint that is missing.
-    #[error("{file}: {reason}")]
-    Reference {
-        /// File name.
-        file: String,
-        /// What is wrong.
-        reason: String,
-    },
-}
+use super::{CollisionDesc, Geometry, JointDesc, LinkDesc, RobotDescription, UrdfError};
 
-/// Collision geometry of a link, in the link frame.
-#[derive(Debug, Clone, PartialEq)]
-pub enum Geometry {
-    /// Cylinder along the collision origin's z axis, centred on it \[m\].
-    Cylinder {
-        /// Radius \[m\].
-        radius: f64,
-        /// Length \[m\].
-        length: f64,
-    },
-    /// Capsule along z, centred (URDF 1.2 / SDF-style extension) \[m\].
-    Capsule {
-        /// Radius \[m\].
-        radius: f64,
-        /// Length of the segment \[m\].
-        length: f64,
-    },
-    /// Sphere \[m\].
-    Sphere {
-        /// Radius \[m\].
-        radius: f64,
-    },
-    /// Box, centred \[m\].
-    Box {
-        /// Edge lengths x, y, z \[m\].
-        size: [f64; 3],
-    },
-    /// Mesh file, URI as written (`package://…`, `file://…` or a path), with its scale.
-    Mesh {
-        /// URI as written.
-        filename: String,
-        /// Scale per axis.
-        scale: [f64; 3],
-    },
-}
-
-/// One `<collision>` element.
-#[derive(Debug, Clone, PartialEq)]
-pub struct CollisionDesc {
-    /// Link-from-geometry transform.
-    pub origin: IsometryMatrix3<f64>,
-    /// The geometry.
-    pub geometry: Geometry,
-}
-
-/// One link.
-#[derive(Debug, Clone, PartialEq)]
-pub struct LinkDesc {
-    /// Name.
-    pub name: String,
-    /// Index of the joint whose child it is (`None` for the root).
-    pub parent_joint: Option<usize>,
-    /// Mass \[kg\] (0 without `<inertial>`).
-    pub mass: f64,
-    /// Centre of mass in the link frame \[m\].
-    pub com: Vector3<f64>,
-    /// Collision elements.
-    pub collisions: Vec<CollisionDesc>,
-}
-
-/// One joint; its frame is its child link's frame.
-#[derive(Debug, Clone, PartialEq)]
-pub struct JointDesc {
-    /// Name.
-    pub name: String,
-    /// Kind.
-    pub kind: JointKind,
-    /// Parent link index.
-    pub parent_link: usize,
-    /// Child link index.
-    pub child_link: usize,
-    /// Parent-link-from-joint transform at zero joint position.
-    pub origin: IsometryMatrix3<f64>,
-    /// Unit axis in the joint frame.
-    pub axis: Vector3<f64>,
-    /// Limits (continuous: ±∞ position).
-    pub limits: LimitFacts,
-    /// Mimic relation (movable joints only).
-    pub mimic: Option<MimicFacts>,
-}
-
-/// A URDF as a tree: links in depth-first order from the root (children in file order), so
-/// that parents precede children; `joints[i]` is the parent joint of `links[i + 1]`.
-#[derive(Debug, Clone, PartialEq)]
-pub struct RobotDescription {
-    /// The file name the description was read from (for messages).
-    pub source: String,
-    /// The URDF's robot name.
-    pub name: String,
-    /// Links; index 0 is the root.
-    pub links: Vec<LinkDesc>,
-    /// Joints, in the order of their child links.
-    pub joints: Vec<JointDesc>,
-    /// URDF links outside this (sub)tree.
-    pub excluded_links: Vec<String>,
-    /// URDF joints outside this (sub)tree.
-    pub excluded_joints: Vec<String>,
-}
-
-fn finite3(v: &[f64; 3]) -> bool {
+pub(super) fn finite3(v: &[f64; 3]) -> bool {
     v.iter().all(|x| x.is_finite())
 }
 
-fn pose(p: &urdf_rs::Pose) -> Option<IsometryMatrix3<f64>> {
+pub(super) fn pose(p: &urdf_rs::Pose) -> Option<IsometryMatrix3<f64>> {
     if !(finite3(&p.xyz.0) && finite3(&p.rpy.0)) {
         return None;
     }
@@ -271,7 +46,7 @@ impl RobotDescription {
         Self::from_urdf(&robot, file)
     }
 
-    fn from_urdf(robot: &urdf_rs::Robot, file: &str) -> Result<Self, UrdfError> {
+    pub(super) fn from_urdf(robot: &urdf_rs::Robot, file: &str) -> Result<Self, UrdfError> {
         let f = || file.to_owned();
         let mut link_index: HashMap<&str, usize> = HashMap::new();
         for (i, l) in robot.links.iter().enumerate() {
@@ -420,122 +195,10 @@ impl RobotDescription {
             excluded_joints: Vec::new(),
         })
     }
-
-    /// Index of a link.
-    pub fn link_index(&self, name: &str) -> Option<usize> {
-        self.links.iter().position(|l| l.name == name)
-    }
-
-    /// Index of a joint.
-    pub fn joint_index(&self, name: &str) -> Option<usize> {
-        self.joints.iter().position(|j| j.name == name)
-    }
-
-    /// The subtree below (and including) link `root`, re-indexed, the rest listed as excluded.
-    ///
-    /// # Errors
-    /// [`UrdfError::Reference`] when `root` is not a link of this description.
-    pub fn subtree(&self, root: &str) -> Result<Self, UrdfError> {
-        let r = self.link_index(root).ok_or_else(|| UrdfError::Reference {
-            file: self.source.clone(),
-            reason: format!("no link \"{root}\" in the URDF"),
-        })?;
-        if r == 0 {
-            return Ok(self.clone());
-        }
-        // In depth-first order a subtree is the contiguous run of descendants after its root.
-        let mut inside = vec![false; self.links.len()];
-        inside[r] = true;
-        let mut end = r + 1;
-        while end < self.links.len() {
-            let pj = self.links[end].parent_joint.map(|j| self.joints[j].parent_link);
-            if pj.is_some_and(|p| inside[p]) {
-                inside[end] = true;
-                end += 1;
-            } else {
-                break;
-            }
-        }
-        let mut out = Self {
-            source: self.source.clone(),
-            name: self.name.clone(),
-            links: Vec::with_capacity(end - r),
-            joints: Vec::with_capacity(end - r - 1),
-            excluded_links: self.excluded_links.clone(),
-            excluded_joints: self.excluded_joints.clone(),
-        };
-        for (k, l) in self.links.iter().enumerate() {
-            if !(r..end).contains(&k) {
-                out.excluded_links.push(l.name.clone());
-            }
-        }
-        for (k, j) in self.joints.iter().enumerate() {
-            if !(r + 1..end).contains(&(k + 1)) {
-                out.excluded_joints.push(j.name.clone());
-            }
-        }
-        for k in r..end {
-            let mut l = self.links[k].clone();
-            l.parent_joint = (k > r).then(|| k - r - 1);
-            out.links.push(l);
-            if k > r {
-                let mut j = self.joints[k - 1].clone();
-                j.parent_link -= r;
-                j.child_link -= r;
-                out.joints.push(j);
-            }
-        }
-        Ok(out)
-    }
-
-    /// The plain facts that configuration resolution checks names against.
-    pub fn facts(&self) -> RobotFacts {
-        RobotFacts {
-            name: self.name.clone(),
-            links: self
-                .links
-                .iter()
-                .map(|l| LinkFacts {
-                    name: l.name.clone(),
-                    parent_joint: l.parent_joint,
-                    cylinders: l
-                        .collisions
-                        .iter()
-                        .filter_map(|c| match c.geometry {
-                            Geometry::Cylinder { radius, length } => {
-                                let a = c.origin * Point3::new(0.0, 0.0, -0.5 * length);
-                                let b = c.origin * Point3::new(0.0, 0.0, 0.5 * length);
-                                Some(CylinderCapsule {
-                                    a: a.coords.into(),
-                                    b: b.coords.into(),
-                                    radius,
-                                })
-                            }
-                            _ => None,
-                        })
-                        .collect(),
-                })
-                .collect(),
-            joints: self
-                .joints
-                .iter()
-                .map(|j| JointFacts {
-                    name: j.name.clone(),
-                    kind: j.kind,
-                    parent_link: j.parent_link,
-                    child_link: j.child_link,
-                    limits: j.limits,
-                    mimic: j.mimic.clone(),
-                })
-                .collect(),
-            excluded_links: self.excluded_links.clone(),
-            excluded_joints: self.excluded_joints.clone(),
-        }
-    }
 }
 
 /// urdf-rs reads joint types through serde; check them first for a message that names the joint.
-fn check_joint_types(text: &str, file: &str) -> Result<(), UrdfError> {
+pub(super) fn check_joint_types(text: &str, file: &str) -> Result<(), UrdfError> {
     let mut rest = text;
     while let Some(pos) = rest.find("<joint") {
         rest = &rest[pos + 6..];
@@ -573,7 +236,7 @@ fn check_joint_types(text: &str, file: &str) -> Result<(), UrdfError> {
     Ok(())
 }
 
-fn cycle_error(
+pub(super) fn cycle_error(
     robot: &urdf_rs::Robot,
     link_index: &HashMap<&str, usize>,
     parent_of: &[Option<usize>],
@@ -600,7 +263,7 @@ fn cycle_error(
     UrdfError::Cycle { file: file.to_owned(), links: names.join(" → ") }
 }
 
-fn link_desc(
+pub(super) fn link_desc(
     l: &urdf_rs::Link,
     parent_joint: Option<usize>,
     file: &str,
@@ -650,7 +313,7 @@ fn link_desc(
     Ok(LinkDesc { name: l.name.clone(), parent_joint, mass, com, collisions })
 }
 
-fn joint_desc(
+pub(super) fn joint_desc(
     j: &urdf_rs::Joint,
     parent_link: usize,
     child_link: usize,
