@@ -108,7 +108,7 @@ fn cycle_allocates_nothing(case: &Case) {
 /// obstacle messages, task slot changes (tasks built beforehand, the old ones handed back),
 /// stale holds, refused input, command assembly and the status fill — no allocation and no
 /// free after warm-up. (The daemon's own counter covers the iceoryx2 calls around it: see
-/// tests/tests/daemon_e2e.rs.)
+/// tests/tests/daemon_e2e/.)
 #[test]
 fn the_wire_cycle_allocates_nothing() {
     wire_cycle_allocates_nothing(&REEM);
