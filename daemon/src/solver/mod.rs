@@ -55,6 +55,15 @@
 //!
 //! # Allocation
 //! [`Hqp::new`] allocates for the capacity; filling rows and [`Hqp::solve`] allocate nothing.
+//!
+//! # Files
+//! `hcod/mod.rs` the solver's storage, set-up and accessors; `hcod/state.rs` its state in
+//! groups (problem, active set, factorisation, search, work vectors, statistics);
+//! `hcod/types.rs` capacity, settings and statuses; `hcod/search.rs` the staged active-set
+//! loop and its final check; `hcod/blocking.rs` activating rows; `hcod/damping.rs` the damping
+//! of unmet levels; `hcod/factor.rs` the decomposition and its updates; `hcod/primal.rs` the
+//! primal and the multipliers; `hcod/kernels.rs` dot products and Householder reflections;
+//! [`problems`] the benchmark problems.
 
 mod hcod;
 pub mod problems;

@@ -1,4 +1,5 @@
-//! The HCOD solver: storage, decomposition, primal, multipliers and the active-set loop.
+//! The HCOD solver: its storage, set-up and accessors; the search, the decomposition, the
+//! primal and the multipliers are in the submodules (see the docs of [`crate::solver`]).
 
 const NONE: u32 = u32::MAX;
 
