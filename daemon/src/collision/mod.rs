@@ -19,7 +19,7 @@ pub use model::{
     ObstacleError, PairStatus, SelfPair, capsule_contacts, end_is_distinct, end_weight, overlap_on,
 };
 pub use obstacle::{Obstacle, Shape, obstacle_distance};
-pub use table::{ObstacleTable, TableFull};
+pub use table::{ObstacleTable, TableRefusal};
 
 #[cfg(test)]
 mod tests;

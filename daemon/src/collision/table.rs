@@ -11,9 +11,14 @@ use nalgebra::{IsometryMatrix3, Translation3};
 
 use super::{CollisionModel, Obstacle, Shape};
 
-/// Every slot of the table is taken by a live obstacle.
+/// Why [`ObstacleTable::set`] refused an obstacle; the table is unchanged.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct TableFull;
+pub enum TableRefusal {
+    /// Every slot is taken by a live obstacle.
+    Full,
+    /// Not a usable obstacle ([`Obstacle::is_valid`]).
+    Invalid,
+}
 
 /// A point far from any robot (1000 km): the broad phase skips it at once.
 fn parked() -> Obstacle {
@@ -61,16 +66,22 @@ impl ObstacleTable {
         self.live.iter().all(Option::is_none)
     }
 
-    /// Add or refresh the obstacle `id` as `o` (world frame, valid: [`Obstacle::is_valid`]),
-    /// live until `expires_s` \[s\]. Allocates nothing.
+    /// Add or refresh the obstacle `id` as `o` (world frame), live until `expires_s` \[s\]: the
+    /// table holds only valid obstacles, which the collision model takes as they are.
+    /// Allocates nothing.
     ///
     /// # Errors
-    /// [`TableFull`] for a new id when every slot is live; the table is unchanged.
-    pub fn set(&mut self, id: u32, o: Obstacle, expires_s: f64) -> Result<(), TableFull> {
+    /// [`TableRefusal::Invalid`] for an obstacle that is not [`Obstacle::is_valid`],
+    /// [`TableRefusal::Full`] for a new id when every slot is live; the
+    /// table is unchanged.
+    pub fn set(&mut self, id: u32, o: Obstacle, expires_s: f64) -> Result<(), TableRefusal> {
+        if !o.is_valid() {
+            return Err(TableRefusal::Invalid);
+        }
         let s = match self.slot_of(id) {
             Some(s) => s,
             None => {
-                let s = self.live.iter().position(Option::is_none).ok_or(TableFull)?;
+                let s = self.live.iter().position(Option::is_none).ok_or(TableRefusal::Full)?;
                 self.renewed[s] = true;
                 s
             }

@@ -5,7 +5,7 @@
 use hik_shm_types::{ObstacleMsg, ShapeCode};
 use nalgebra::{IsometryMatrix3, Quaternion, Translation3, UnitQuaternion, Vector3};
 
-use crate::collision::{Obstacle, ObstacleTable, Shape, TableFull};
+use crate::collision::{Obstacle, ObstacleTable, Shape, TableRefusal};
 
 /// Why an obstacle message was refused.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -74,5 +74,8 @@ pub fn apply_obstacle(
         return Ok(());
     }
     let o = obstacle_from_msg(m)?;
-    table.set(m.id, o, now_s + m.ttl_s).map_err(|TableFull| ObstacleRefusal::Full)
+    table.set(m.id, o, now_s + m.ttl_s).map_err(|e| match e {
+        TableRefusal::Full => ObstacleRefusal::Full,
+        TableRefusal::Invalid => ObstacleRefusal::Invalid,
+    })
 }

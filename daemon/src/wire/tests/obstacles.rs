@@ -71,3 +71,23 @@ fn ids_keep_their_slots_and_expire() {
     // Removing an unknown id is not an error.
     assert_eq!(apply_obstacle(&mut t, &sphere(99, 0.0, -1.0), 3.0), Ok(()));
 }
+
+#[test]
+fn the_table_takes_only_valid_obstacles() {
+    use crate::collision::{Obstacle, TableRefusal};
+    use nalgebra::{IsometryMatrix3, Rotation3, Translation3};
+    let at =
+        |x: f64| IsometryMatrix3::from_parts(Translation3::new(x, 0.0, 0.0), Rotation3::identity());
+    let mut t = ObstacleTable::new(2);
+    let bad = Obstacle::fixed(Shape::Sphere { radius: 0.1 }, at(f64::NAN));
+    assert_eq!(t.set(1, bad, 1.0), Err(TableRefusal::Invalid));
+    let negative = Obstacle::fixed(Shape::Sphere { radius: -0.1 }, at(0.5));
+    assert_eq!(t.set(1, negative, 1.0), Err(TableRefusal::Invalid));
+    assert!(t.is_empty() && t.obstacles().is_empty(), "nothing taken");
+    t.set(1, Obstacle::fixed(Shape::Sphere { radius: 0.1 }, at(0.5)), 1.0).unwrap();
+    // A refused refresh leaves the live obstacle as it was.
+    assert_eq!(t.set(1, bad, 2.0), Err(TableRefusal::Invalid));
+    assert_eq!(t.len(), 1);
+    assert_eq!(t.obstacles()[0].pose.translation.vector.x, 0.5);
+    assert_eq!(t.expire(1.0), 1, "the expiry of the refused refresh was not taken");
+}
