@@ -6,9 +6,12 @@ use crate::MAX_DOF;
 
 /// [`JointState::flags`]: `base_pose` is valid (floating-base robots).
 pub const STATE_HAS_BASE_POSE: u32 = 1;
-/// [`JointState::flags`]: `velocity` is the drive's measured velocity; the daemon then bounds
-/// the next command's acceleration around it instead of around its own previous command. A
-/// non-finite one refuses the state (`CMD_INVALID_INPUT`, counted in `Status::invalid_states`).
+/// [`JointState::flags`]: `velocity` is the drive's measured velocity. The daemon takes a
+/// moving robot over from it (the first command starts there); afterwards, after a hold too,
+/// the commands stay within the acceleration limits of each other and the
+/// measurement bounds how far a command may lead it (4·a·(Δt + drive delay + τ), never
+/// towards rest). A non-finite one refuses the state (`CMD_INVALID_INPUT`, counted in
+/// `Status::invalid_states`).
 pub const STATE_VELOCITY_MEASURED: u32 = 1 << 1;
 
 message! {

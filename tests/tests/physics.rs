@@ -9,7 +9,10 @@
 //! tracking error at most 10 % of each joint's velocity limit, no sign-flipping command, the
 //! smallest distance in MuJoCo's geometry at least d_s − 1 mm, no MuJoCo contact, no position
 //! limit overshot by more than 0.5 mrad; and it must
-//! have done what it is for (the hand at its target, the pair within d_i).
+//! have done what it is for (the hand at its target, the pair within d_i). Then the sphere and
+//! the hands' runs again with the drives' measured velocity flagged in the joint state
+//! (`STATE_VELOCITY_MEASURED`, `--measured-velocity`), which broke d_s by 11 mm when the
+//! daemon centred its acceleration box on it: the same criteria.
 //!
 //! The daemon is told its drives' time constant, τ = 1/(2π · 16 Hz)
 //! (`control.drive-time-constant-s`), as a user of such drives would; the rest is the embedded
@@ -147,26 +150,20 @@ fn a_robot_with_inertia_and_torque_limits_follows_the_commands_and_keeps_d_s() {
         assert!(Instant::now() < end, "hikd did not come up");
         std::thread::sleep(Duration::from_millis(100));
     }
-    let json = dir.path().join("physics.json");
-    let run = Command::new(&python)
-        .arg(hik_tests::repo_root().join("scripts/mujoco_check.py"))
-        .args(["--prefix", &prefix, "--priority", "70", "--bandwidth-hz"])
-        .arg(BANDWIDTH_HZ.to_string())
-        .args(["--obstacle-speeds", "0.1,0.3,0.5", "--json"])
-        .arg(&json)
-        .current_dir(dir.path())
-        .output()
-        .expect("python");
-    let text =
-        String::from_utf8_lossy(&run.stdout).into_owned() + &String::from_utf8_lossy(&run.stderr);
+    // Positions only (a driver that has encoders), every run; then the drives' measured
+    // velocity flagged too (`STATE_VELOCITY_MEASURED`), the runs that once broke d_s with it.
+    let (out, text) = drive(&python, &prefix, dir.path(), "physics.json", &[]);
+    let (measured, measured_text) = drive(
+        &python,
+        &prefix,
+        dir.path(),
+        "physics-measured.json",
+        &["--measured-velocity", "--scenario", "c", "--scenario", "d"],
+    );
     let _ = Command::new("kill").args(["-TERM", &daemon.id().to_string()]).status();
     let _ = daemon.wait();
-    eprintln!("{text}");
-    // Exit 1 is a criterion missed (asserted below, with the figures); anything else is a
-    // check that could not run.
-    assert!(matches!(run.status.code(), Some(0 | 1)), "the driver failed:\n{text}");
-    let out: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&json).expect("driver JSON")).unwrap();
+    let out = out.unwrap_or_else(|why| panic!("{why}:\n{text}"));
+    let measured = measured.unwrap_or_else(|why| panic!("{why}:\n{measured_text}"));
 
     // The model is the robot hikd controls: the same capsules, pairs and d_s.
     let (capsules, pairs, ds) = hikd_collision_model(&cfg);
@@ -190,6 +187,57 @@ fn a_robot_with_inertia_and_torque_limits_follows_the_commands_and_keeps_d_s() {
     for kind in ["a-", "b-", "c-", "d-"] {
         assert!(names.iter().any(|n| n.starts_with(kind)), "no {kind} run in {names:?}");
     }
+    assert_eq!(measured["measured_velocity"].as_bool(), Some(true), "{measured_text}");
+    let with_velocity = measured["runs"].as_array().unwrap();
+    assert!(with_velocity.len() >= 4, "c and d with the measured velocity: {measured_text}");
+    let mut failures = criteria(runs, ds, "");
+    failures.extend(criteria(with_velocity, ds, "measured velocity, "));
+    assert!(
+        failures.is_empty(),
+        "physics check:\n{}\n\n{text}\n{measured_text}",
+        failures.join("\n")
+    );
+}
+
+/// One run of the driver (`scripts/mujoco_check.py`) against the daemon at `prefix`, with
+/// `extra` arguments: its JSON (or why there is none) and its output.
+fn drive(
+    python: &std::path::Path,
+    prefix: &str,
+    dir: &std::path::Path,
+    file: &str,
+    extra: &[&str],
+) -> (Result<serde_json::Value, String>, String) {
+    let json = dir.join(file);
+    let run = Command::new(python)
+        .arg(hik_tests::repo_root().join("scripts/mujoco_check.py"))
+        .args(["--prefix", prefix, "--priority", "70", "--bandwidth-hz"])
+        .arg(BANDWIDTH_HZ.to_string())
+        .args(["--obstacle-speeds", "0.1,0.3,0.5"])
+        .args(extra)
+        .arg("--json")
+        .arg(&json)
+        .current_dir(dir)
+        .output()
+        .expect("python");
+    let text =
+        String::from_utf8_lossy(&run.stdout).into_owned() + &String::from_utf8_lossy(&run.stderr);
+    eprintln!("{text}");
+    // Exit 1 is a criterion missed (asserted by the caller, with the figures); anything else
+    // is a check that could not run.
+    let out = if matches!(run.status.code(), Some(0 | 1)) {
+        std::fs::read_to_string(&json)
+            .map_err(|e| format!("driver JSON {}: {e}", json.display()))
+            .and_then(|t| serde_json::from_str(&t).map_err(|e| format!("driver JSON: {e}")))
+    } else {
+        Err(format!("the driver failed ({})", run.status))
+    };
+    (out, text)
+}
+
+/// The criteria of issue 15 on every run of a driver's JSON; the failures, each prefixed with
+/// `label`.
+fn criteria(runs: &[serde_json::Value], ds: f64, label: &str) -> Vec<String> {
     let mut failures = Vec::new();
     for r in runs {
         let name = r["name"].as_str().unwrap();
@@ -197,7 +245,7 @@ fn a_robot_with_inertia_and_torque_limits_follows_the_commands_and_keeps_d_s() {
         let u = |k: &str| r[k].as_u64().unwrap_or(u64::MAX);
         let mut check = |ok: bool, what: String| {
             if !ok {
-                failures.push(format!("{name}: {what}"));
+                failures.push(format!("{label}{name}: {what}"));
             }
         };
         check(
@@ -257,5 +305,5 @@ fn a_robot_with_inertia_and_torque_limits_follows_the_commands_and_keeps_d_s() {
             format!("the run did not do what it is for: {} {}", r["exercised"], r["refused"]),
         );
     }
-    assert!(failures.is_empty(), "physics check:\n{}\n\n{text}", failures.join("\n"));
+    failures
 }

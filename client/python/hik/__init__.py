@@ -332,8 +332,9 @@ class Connection:
     def publish_joint_state(self, positions, sequence, velocity=None, stamp_ns=0):
         """Publish a joint state (positions in the configuration's joint order). With
         ``velocity`` (same order) the state carries it as measured (STATE_VELOCITY_MEASURED):
-        the daemon then bounds the next command's acceleration around it instead of around its
-        previous command."""
+        the daemon takes a moving robot over from it (its first command starts there) and
+        afterwards keeps each command within 4*a*(dt + drive delay + tau) of it, except towards
+        rest; the commands stay within the acceleration limits of each other."""
         s = JointState(sequence=sequence, dof=len(positions), stamp_ns=stamp_ns)
         s.position[: len(positions)] = list(positions)
         if velocity is not None:

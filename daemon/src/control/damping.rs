@@ -8,7 +8,7 @@ const DAMPING_RATE: f64 = 10.0;
 
 /// A level presses against the levels above (is held by them, not by its damping) when their
 /// rows take up more than this share of its gradient
-/// ([`Hqp::pressure`](crate::solver::Hqp::pressure)(crate::solver::Hqp::pressure)).
+/// ([`Hqp::pressure`](crate::solver::Hqp::pressure)).
 const PRESSING: f64 = 0.1;
 
 /// How long a damped level must move freely (pressing against nothing above) before its
@@ -55,9 +55,8 @@ impl Controller {
     }
 
     /// Set the previous command to `v` and the last step to `step` (None: kept as it is),
-    /// e.g. to the measured velocity when a driver reports one (the step of the commands is
-    /// kept: the jerk limit is on the commands' acceleration), or to another controller's to
-    /// compare the two at one state. Non-finite entries count as 0.
+    /// e.g. to another controller's to compare the two at one state. Non-finite entries count
+    /// as 0.
     ///
     /// # Panics
     /// If `v` or `step` do not have nv entries.
@@ -72,6 +71,20 @@ impl Controller {
                 *p = if x.is_finite() { x } else { 0.0 };
             }
         }
+    }
+
+    /// The robot's measured velocity (velocity columns) for the next step only: the step's box
+    /// stays around the previous command and keeps the command within
+    /// [`crate::limits::measured_lead`] of `v` except towards rest
+    /// ([`crate::limits::within_lead`]).
+    /// Non-finite entries count as unmeasured (no bound from them).
+    ///
+    /// # Panics
+    /// If `v` does not have nv entries.
+    pub fn set_measured_velocity(&mut self, v: &[f64]) {
+        assert_eq!(v.len(), self.measured.len(), "measured velocity length");
+        self.measured.copy_from_slice(v);
+        self.measured_set = true;
     }
 
     /// The hard limits' box of the last step, per velocity column: (lower, upper).
@@ -89,7 +102,7 @@ impl Controller {
     /// appears starts fully damped (its first commands, often from a near-singular pose, stay
     /// bounded); a level that has moved freely for `FREE_TIME` is released. A level is met
     /// when its ratio is at most 5 %, or when it moves freely: the rows
-    /// above take up at most `PRESSING` of its gradient ([`Hqp::pressure`](crate::solver::Hqp::pressure)(crate::solver::Hqp::pressure)), so only its own
+    /// above take up at most `PRESSING` of its gradient ([`Hqp::pressure`](crate::solver::Hqp::pressure)), so only its own
     /// damping keeps it from the exact step and it converges. Ratio and pressure are properties
     /// of the level's own optimum, which the levels below never change: the damping of a level
     /// is a function of it and the levels above only.

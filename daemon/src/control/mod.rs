@@ -45,6 +45,10 @@ pub struct Controller {
     prev: Vec<f64>,
     /// The previous command minus the one before (velocity columns), for the jerk limits.
     prev_step: Vec<f64>,
+    /// The robot's measured velocity for the next step (velocity columns), valid while
+    /// `measured_set`: it bounds the command's lead (see `limits::within_lead`).
+    measured: Vec<f64>,
+    measured_set: bool,
     /// The hard limits' box of the last step, per velocity column.
     box_lo: Vec<f64>,
     box_hi: Vec<f64>,
@@ -119,6 +123,8 @@ impl Controller {
             q_pred: Vec::with_capacity(kin.nq()),
             prev: vec![0.0; nv],
             prev_step: vec![0.0; nv],
+            measured: vec![0.0; nv],
+            measured_set: false,
             box_lo: vec![0.0; nv],
             box_hi: vec![0.0; nv],
             posture_gain,

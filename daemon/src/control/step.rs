@@ -27,6 +27,7 @@ impl Controller {
         }
         let flags = self.step_at(&qp, command);
         self.q_pred = qp;
+        self.measured_set = false;
         flags
     }
 
@@ -91,7 +92,8 @@ impl Controller {
                 self.hqp.set_damping(k, self.task_damping * self.level_damped[level]);
             }
         }
-        // Level 0: the hard limits' box around the previous command (see `limits`). A joint's
+        // Level 0: the hard limits' box around the previous command (see `limits`), cut to the
+        // lead a measured velocity allows where the driver sent one. A joint's
         // row shapes the damping of unmet levels (its direction taken out of theirs) only
         // while its position limit bounds it: a velocity or acceleration bound alone is a rate
         // bound, which a well-damped level does not reach.
@@ -123,6 +125,13 @@ impl Controller {
                 self.period,
                 self.tau / self.period,
             );
+            let b = if self.measured_set {
+                let lead =
+                    crate::limits::measured_lead(l.acceleration, self.period, self.delay, self.tau);
+                crate::limits::within_lead(b, self.measured[c], lead)
+            } else {
+                b
+            };
             if b.status != crate::limits::BoxStatus::Ok {
                 flags.limits_gave_way = true;
             }

@@ -47,6 +47,41 @@
 //! velocity ∩ acceleration closest to the viable interval (the hardest allowed brake), and the
 //! result says which limit gave way.
 //!
+//! ## A measured velocity
+//!
+//! The box stays around the previous command also when the driver reports the joint's
+//! measured velocity m (`STATE_VELOCITY_MEASURED`): the commands are then a stream within the
+//! acceleration limits whatever the measurement says, which is what a drive's interface checks
+//! (libfranka's rate limits are on the commanded signal). The measurement bounds how far the
+//! command may lead the robot instead ([`within_lead`]). A drive with a first-order velocity
+//! loop of time constant τ (`control.drive-time-constant-s`) behind a transport delay d
+//! (`control.drive-delay-periods` · Δt) has a velocity that is a weighted mean of its past
+//! commands, the weights' mean age d + τ; the commands change by at most aΔt per period, so the
+//! newest command leads that mean by at most a·(d + τ), and by a·(Δt + d + τ) counting its own
+//! step. A multibody robot's light joints trail further than a first-order model: in the
+//! physics check (README) the wrist of the MuJoCo model of builtin:reem-like lags its command
+//! by up to 4.6 times that bound for about 50 ms after a task push (its 0.006 kg m² pushed by
+//! the arm's own accelerations), and a band that tight changes the path the arm takes. The band
+//! is there to keep a command from running away from a drive that does not follow (blocked,
+//! stopped by its own protection, saturated), not to shave the accelerations of one that does:
+//! its half-width is [`measured_lead`], L = `LEAD_MARGIN` · a·(Δt + d + τ), and the command is
+//! kept within
+//!
+//! ```text
+//! [min(m − L, 0), max(m + L, 0)]
+//! ```
+//!
+//! of the measurement — never kept from rest: a command may always brake towards zero however
+//! far the robot is behind it (a robot faster than its command is what breaks a safety
+//! distance; a band that held the command near the measurement would brake it more slowly).
+//! Where the band misses the box (a drive blocked, saturated or slower than its model), the
+//! command is the box's edge nearest to it: it moves towards the measurement as fast as its own
+//! acceleration limit allows. The band is cut out of the box, never widens it: every command
+//! stays a point of the box, so the never-empty arguments above (and their property tests,
+//! which take any point of the box) hold unchanged. (Centring the box on m instead, as before,
+//! broke both: a drive lagging by τ then accelerates and brakes at about a·Δt/τ, which the
+//! dampers' braking bound does not count on — −11 mm past d_s in the physics check — and a
+//! measurement that jumps makes the command jump.)
 //!
 //! The jerk-limited box and brake: [`joint_box_jerk`], [`brake_jerk`].
 
@@ -231,6 +266,31 @@ pub fn joint_box_lagged(
         (lo, hi) = (l, hi.min(phi).max(l));
     }
     JointBox { lo, hi, position_binds, status }
+}
+
+/// How many first-order lags a·(Δt + d + τ) a command may lead a measured velocity (module
+/// docs: a multibody robot's light joints trail by up to about four).
+pub const LEAD_MARGIN: f64 = 4.0;
+
+/// The half-width L \[rad/s | m/s\] of the band a measured velocity puts around the next
+/// command: `LEAD_MARGIN` · `accel` · (`dt` + `delay` + `tau`), with the period `dt`, the
+/// drives' transport delay `delay` and time constant `tau` \[s\] (module docs).
+pub fn measured_lead(accel: f64, dt: f64, delay: f64, tau: f64) -> f64 {
+    LEAD_MARGIN * accel * (dt + delay.max(0.0) + tau.max(0.0))
+}
+
+/// The part of the box `b` whose commands lead the measured velocity `measured` by at most
+/// `lead` \[rad/s | m/s\] except towards rest (`[min(m − lead, 0), max(m + lead, 0)]`, see the
+/// module docs), or the edge of `b` nearest to that band where they do not meet: always a
+/// non-empty part of `b`. A non-finite or negative `lead` leaves `b` as it is.
+pub fn within_lead(b: JointBox, measured: f64, lead: f64) -> JointBox {
+    if !((0.0..f64::INFINITY).contains(&lead) && measured.is_finite() && b.lo <= b.hi) {
+        return b;
+    }
+    let band_lo = (measured - lead).min(0.0);
+    let band_hi = (measured + lead).max(0.0);
+    // Clamping both ends into [lo, hi] is monotone: the result is ordered and inside b.
+    JointBox { lo: band_lo.clamp(b.lo, b.hi), hi: band_hi.clamp(b.lo, b.hi), ..b }
 }
 
 /// The command of a controlled stop: `prev` moved towards 0 by at most `accel · dt` (within

@@ -12,8 +12,11 @@
 //! - A hold is a controlled stop: the velocity ramps to zero within each joint's
 //!   acceleration limit ([`Controller::brake`], `CMD_BRAKING` while not yet zero), then stays
 //!   zero. The command after a hold starts from there (zero, or the ramp's last value).
-//! - A state flagged `STATE_VELOCITY_MEASURED` bounds the next command's acceleration around
-//!   its measured velocity instead of around the previous command.
+//! - A state flagged `STATE_VELOCITY_MEASURED`: the first command starts from its measured
+//!   velocity (a moving robot taken over); afterwards, after a hold too, the box stays around
+//!   the previous command and the measurement bounds how far the command may lead it
+//!   ([`crate::limits::within_lead`]), so the commands stay within the acceleration limits
+//!   whatever the measurement does.
 //! - Before the first valid state there is no command at all ([`Cycle::step`] returns false).
 //!
 //! The command's positions are the answered state's positions plus one period of velocity,
@@ -248,7 +251,14 @@ impl Cycle {
         }
         if flags & CMD_HOLD == 0 {
             if self.use_measured {
-                self.ctl.set_previous_motion(&self.measured, None);
+                // Taking over (the first command): from the robot's own velocity. Afterwards,
+                // a hold's ramp included, the box stays around the previous command and the
+                // measurement bounds the command's lead (a jump to it would break the
+                // commands' acceleration limit).
+                if !self.has_cmd_pos {
+                    self.ctl.set_previous_command(&self.measured);
+                }
+                self.ctl.set_measured_velocity(&self.measured);
             }
             let f = self.ctl.step(&self.q, &mut self.qdot);
             if f.hold {
