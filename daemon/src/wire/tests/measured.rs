@@ -257,3 +257,50 @@ fn a_moving_robot_is_taken_over_from_its_measured_velocity() {
         k += 1;
     }
 }
+
+/// Finite but absurd measurements (±1e300, ±f64::MAX, alternating), at the take-over and in
+/// the run: every command finite and within the velocity limits, and after the first within
+/// the acceleration (and jerk) limits of the ones before it.
+#[test]
+fn an_absurd_measured_velocity_gives_commands_within_the_limits() {
+    for (name, rate) in [("reem-like", 1000.0), ("arm7", 100.0)] {
+        let robot = crate::fixtures::robot(name);
+        let nq = robot.kinematics.nq();
+        let limits = robot.kinematics.limits().to_vec();
+        let dt = 1.0 / rate;
+        let mut c = cycle_on(&robot, rate);
+        let q: Vec<f64> = limits.iter().map(|l| 0.5 * (l.lower + l.upper)).collect();
+        let (mut v1, mut v2) = (vec![0.0; nq], vec![0.0; nq]);
+        let mut cmd = Command::zeroed();
+        let mut moved = 0.0f64;
+        for k in 0..200u64 {
+            let big = [1e300, -f64::MAX, f64::MAX, -1e300][(k / 50) as usize];
+            let m: Vec<f64> = (0..nq)
+                .map(|i| if (i + k as usize).is_multiple_of(2) { big } else { -big })
+                .collect();
+            assert!(c.on_joint_state(&state(&q, k, Some(&m)), k), "{name}: a finite state");
+            assert!(c.step(k, 0.0, false, &mut cmd));
+            assert_eq!(cmd.flags & CMD_HOLD, 0, "{name} {k}: a valid state, no hold");
+            moved = moved.max(cmd.velocity[..nq].iter().fold(0.0, |a, v| a.max(v.abs())));
+            for i in 0..nq {
+                let (u, l) = (cmd.velocity[i], &limits[i]);
+                assert!(
+                    u.is_finite() && u.abs() <= l.velocity * (1.0 + 1e-9),
+                    "{name} {k} {i}: {u}"
+                );
+                if k > 0 {
+                    let d = u - v1[i];
+                    assert!(d.abs() <= l.acceleration * dt * (1.0 + 1e-9), "{name} {k} {i}: {d}");
+                    if l.jerk.is_finite() && k > 1 {
+                        let d2 = d - (v1[i] - v2[i]);
+                        assert!(d2.abs() <= l.jerk * dt * dt * (1.0 + 1e-9), "{name} {k} {i}");
+                    }
+                }
+            }
+            v2.copy_from_slice(&v1);
+            v1.copy_from_slice(&cmd.velocity[..nq]);
+        }
+        // Taken over at the velocity limits, the commands were anything but zero.
+        assert!(moved > 0.5, "{name}: largest command {moved}");
+    }
+}
