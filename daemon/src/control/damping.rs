@@ -76,8 +76,8 @@ impl Controller {
     /// The robot's measured velocity (velocity columns) for the next step only: the step's box
     /// stays around the previous command and keeps the command within
     /// [`crate::limits::measured_lead`] of `v` except towards rest
-    /// ([`crate::limits::within_lead`]).
-    /// Non-finite entries count as unmeasured (no bound from them).
+    /// ([`crate::limits::within_lead`]). Non-finite entries count as unmeasured (no bound from
+    /// them).
     ///
     /// # Panics
     /// If `v` does not have nv entries.
@@ -101,9 +101,9 @@ impl Controller {
     /// `DAMPING_RATE` per second both ways, so that it never switches abruptly; a level that
     /// appears starts fully damped (its first commands, often from a near-singular pose, stay
     /// bounded); a level that has moved freely for `FREE_TIME` is released. A level is met
-    /// when its ratio is at most 5 %, or when it moves freely: the rows
-    /// above take up at most `PRESSING` of its gradient ([`Hqp::pressure`](crate::solver::Hqp::pressure)), so only its own
-    /// damping keeps it from the exact step and it converges. Ratio and pressure are properties
+    /// when its ratio is at most 5 %, or when it moves freely: the rows above take up at most
+    /// `PRESSING` of its gradient ([`Hqp::pressure`](crate::solver::Hqp::pressure)), so only
+    /// its own damping keeps it from the exact step and it converges. Ratio and pressure are properties
     /// of the level's own optimum, which the levels below never change: the damping of a level
     /// is a function of it and the levels above only.
     pub(super) fn mark_levels(&mut self) {
