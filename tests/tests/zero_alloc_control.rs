@@ -189,7 +189,7 @@ fn wire_cycle_allocates_nothing(case: &Case) {
                 state.sequence = k;
                 state.position[3] = if k.is_multiple_of(250) { f64::NAN } else { mid3 };
                 // Every other stretch of 200 cycles the driver reports its velocity (the box
-                // then around it).
+                // then cut to a band around it).
                 if (k / 200).is_multiple_of(2) {
                     state.flags |= STATE_VELOCITY_MEASURED;
                     state.velocity[..nq].copy_from_slice(&cmd.velocity[..nq]);
