@@ -16,7 +16,9 @@
 //!
 //! Run: `taskset -c 1 cargo bench -p hik-daemon --bench step` (pinned, one core; `-- NAME` runs
 //! the scenarios whose names contain NAME, `-- =NAME` only the one named so);
-//! `HIK_STEP_P50=1` adds each stage's p50 on stderr; `HIK_STEP_SLOWEST=1` what the slowest 1 %
+//! `HIK_STEP_P50=1` adds each stage's p50 on stderr; `HIK_STEP_PAIRED=1` each step's
+//! solve timed again from its warm start with the solver's exchange reflectors on and off
+//! (same problems; the p50/p90/p99 of each, best of two, on stderr); `HIK_STEP_SLOWEST=1` what the slowest 1 %
 //! of the solves did (iterations, decompositions, active-set changes) against the mean, on
 //! stderr. For diagnosis (timings then mean nothing):
 //! `HIK_STEP_REPLAY=N cargo bench -p hik-daemon --bench step --features solver-trace -- NAME`
@@ -166,6 +168,10 @@ fn run(name: &str, wide: bool, rate: f64, extra: bool, damping: f64) {
     let mut old = Vec::new();
     // Per step: solve time (µs), iterations, decompositions, active-set changes.
     let mut solves: Vec<(f64, usize, usize, usize)> = Vec::with_capacity(STEPS);
+    // `HIK_STEP_PAIRED=1`: each step's problem solved again from its warm start with the
+    // solver's exchange reflectors on and off (µs each).
+    let mut paired: Option<Vec<(f64, f64)>> =
+        std::env::var_os("HIK_STEP_PAIRED").map(|_| Vec::with_capacity(STEPS));
     #[cfg(feature = "solver-trace")]
     let replay: Option<usize> =
         std::env::var("HIK_STEP_REPLAY").ok().map(|v| v.parse().expect("HIK_STEP_REPLAY: a count"));
@@ -182,6 +188,7 @@ fn run(name: &str, wide: bool, rate: f64, extra: bool, damping: f64) {
         cycle.on_joint_state(&state, k);
         #[cfg(feature = "solver-trace")]
         let pre = replay.map(|_| cycle.controller().solver().clone());
+        let before = paired.is_some().then(|| cycle.controller().solver().clone());
         let t0 = Instant::now();
         black_box(cycle.step(k, t, false, &mut cmd));
         #[cfg(feature = "solver-trace")]
@@ -193,6 +200,11 @@ fn run(name: &str, wide: bool, rate: f64, extra: bool, damping: f64) {
             }
         }
         let us = t0.elapsed().as_secs_f64() * 1e6;
+        if let (Some(pairs), Some(before)) = (paired.as_mut(), &before)
+            && k >= WARM_UP as u64
+        {
+            pairs.push(paired_solves(cycle.controller().solver(), before));
+        }
         // The robot follows through the simulators' default drive (one period of delay, a
         // 5 ms lag), the drive the default configuration expects.
         drive.step(&cmd.velocity[..nq], &mut q_true);
@@ -222,6 +234,19 @@ fn run(name: &str, wide: bool, rate: f64, extra: bool, damping: f64) {
     }
     if std::env::var_os("HIK_STEP_SLOWEST").is_some() {
         slowest(name, &mut solves);
+    }
+    if let Some(pairs) = paired {
+        let (mut on, mut off): (Vec<f64>, Vec<f64>) = pairs.into_iter().unzip();
+        eprintln!(
+            "{name}: paired solves (µs), exchange reflectors on / off: p50 {:.1} / {:.1}, \
+             p90 {:.1} / {:.1}, p99 {:.1} / {:.1}",
+            percentile(&mut on, 0.5),
+            percentile(&mut off, 0.5),
+            percentile(&mut on, 0.9),
+            percentile(&mut off, 0.9),
+            percentile(&mut on, 0.99),
+            percentile(&mut off, 0.99),
+        );
     }
     let n = total.len() as f64;
     let [kin, col, tasks, solve] = &mut stages;
@@ -263,6 +288,25 @@ fn replay_traced(k: u64, h: &hik_daemon::solver::Hqp, pre: &hik_daemon::solver::
     hik_daemon::solver::set_trace(false);
     let rows: Vec<usize> = (0..r.levels()).map(|l| r.level_rows(l).len()).collect();
     eprintln!("=== {} iterations, {status:?}; rows per level {rows:?}", r.iterations());
+}
+
+/// Step k's problem (the rows of `h`, after its solve) solved again from the warm start it had
+/// (`before`, the solver before the step), with exchange reflectors and without: µs of each,
+/// in alternating order.
+fn paired_solves(h: &hik_daemon::solver::Hqp, before: &hik_daemon::solver::Hqp) -> (f64, f64) {
+    let time = |exchange: bool| {
+        let mut r = h.clone();
+        r.copy_warm_state(before);
+        r.set_exchange_reflectors(exchange);
+        let t0 = Instant::now();
+        black_box(r.solve());
+        t0.elapsed().as_secs_f64() * 1e6
+    };
+    let on = time(true);
+    let off = time(false);
+    let on2 = time(true);
+    let off2 = time(false);
+    (on.min(on2), off.min(off2))
 }
 
 /// What the slowest 1 % of the solves did, against all of them (`HIK_STEP_SLOWEST=1`, on

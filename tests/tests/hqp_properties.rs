@@ -527,6 +527,52 @@ fn warm_equals_cold_and_updates_equal_fresh_decompositions() {
 /// Random hierarchies closed by a weighted identity posture (`w·x = e`, the common last level):
 /// the solver's fast path for it (no factorisation, closed-form damping) against the generic
 /// one (damping rows), undamped and damped, cold and warm.
+/// Unit rows (a velocity box, the generator's single-coefficient rows) factored with
+/// exchange reflectors give the Householder factorisation's solution, cold and warm, with the
+/// updates the search makes: on robot-like stacks (a box on every variable at level 0) and on
+/// generic hierarchies (unit rows at any level).
+#[test]
+fn exchange_reflectors_equal_householder_ones() {
+    let mut rep = Report::default();
+    'cases: for case in first_case()..first_case() + case_count() {
+        let mut r = seeded(0x5EED_1005, case);
+        let p = if case % 2 == 0 { robot_like(&mut r) } else { generic(&mut r) };
+        let settings = if case % 3 == 0 { Settings::default() } else { Settings::exact() };
+        let mut exch = solver_for(&p, settings);
+        let mut house = solver_for(&p, settings);
+        house.set_exchange_reflectors(false);
+        // Then warm on the same problem, and warm with the first level's bounds moved (as the
+        // controller's box moves with the previous command).
+        let mut moved = p.clone();
+        let shift = r.uniform(-0.3, 0.3);
+        let first = &mut moved.levels[0];
+        for (lo, hi) in first.lo.iter_mut().zip(&mut first.hi) {
+            let d = shift * r.u();
+            (*lo, *hi) = (*lo + d, *hi + d);
+        }
+        for (pass, prob) in [("cold", &p), ("warm", &p), ("moved", &moved)] {
+            for (name, h) in [("householder", &mut house), ("exchange", &mut exch)] {
+                load(h, prob);
+                if pass == "cold" {
+                    h.reset_active_set();
+                }
+                let st = h.solve();
+                if st != SolveStatus::Optimal {
+                    rep.fail(case, format!("{name} {pass}: {st:?}"), &p, &no_binds);
+                    continue 'cases;
+                }
+            }
+            let xn = 1.0 + house.x().iter().map(|v| v * v).sum::<f64>().sqrt();
+            let dx = exch.x().iter().zip(house.x()).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+            if dx > 1e-8 * xn {
+                rep.fail(case, format!("{pass}: exchanges differ by {dx:e}"), prob, &no_binds);
+                continue 'cases;
+            }
+        }
+    }
+    rep.finish(3 * case_count());
+}
+
 #[test]
 fn the_identity_posture_fast_path_equals_the_generic_factorisation() {
     let mut rep = Report::default();

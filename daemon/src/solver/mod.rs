@@ -15,7 +15,10 @@
 //! orthogonal W: level k's rows of H are `r_k` rank rows `[M_k L_k 0]` (L_k lower triangular)
 //! and `m_k − r_k` rows `[N_k 0 0]` that depend on higher levels. Y is the product of the
 //! Householder reflectors of a row-pivoted LQ of each level's free block (stored as vectors,
-//! applied to vectors in O(n²)); W is a set of left reflectors that clear the dependent rows.
+//! applied to vectors in O(n²)); a row that is a unit vector in the free columns (a joint's box
+//! row, in a basis made of such steps) gets an exchange of two columns instead, exact and O(1)
+//! per vector, O(rows) per decomposition step; W is a set of left reflectors that clear the
+//! dependent rows.
 //! Rank decisions compare a row's remaining norm with its own norm (relative, never one
 //! coefficient). The primal is a forward substitution in `y = Yᵀx` (trailing block 0: the
 //! minimum norm), the multipliers of each objective a back substitution.

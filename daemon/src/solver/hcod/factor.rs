@@ -154,8 +154,13 @@ impl Hqp {
                 let t = ls + r;
                 // The pivot's tail norm exactly (downdating is only good for choosing).
                 let mut tail2 = 0.0;
+                let (mut nonzero, mut last) = (0usize, j0);
                 for c in j0..n {
-                    tail2 += self.fac.h[best + c * rs] * self.fac.h[best + c * rs];
+                    let e = self.fac.h[best + c * rs];
+                    tail2 += e * e;
+                    if e != 0.0 {
+                        (nonzero, last) = (nonzero + 1, c);
+                    }
                 }
                 let tail = tail2.sqrt();
                 let own = self.prob.row_norm[self.fac.arow[best]];
@@ -170,6 +175,32 @@ impl Hqp {
                     self.fac.arow.swap(t, best);
                     self.fac.nrm.swap(t, best);
                     self.fac.nrm0.swap(t, best);
+                }
+                if nonzero == 1 && self.fac.exchange {
+                    // A unit vector in the free columns (a joint's box row, in a basis made of
+                    // exchanges): the reflector exchanges columns j0 and `last` (none when they
+                    // are one), exact and O(rows) instead of O(rows (n − j0)).
+                    let alpha = self.fac.h[t + last * rs];
+                    self.fac.rbeta[j0] = if last == j0 { 0.0 } else { exchange_beta(last - j0) };
+                    reflect_rows(
+                        &mut self.fac.h,
+                        rs,
+                        t + 1,
+                        tend,
+                        j0,
+                        n,
+                        &[],
+                        self.fac.rbeta[j0],
+                        &mut self.fac.wk,
+                    );
+                    self.fac.h[t + last * rs] = 0.0;
+                    self.fac.h[t + j0 * rs] = alpha;
+                    for u in t + 1..le {
+                        let e = self.fac.h[u + j0 * rs];
+                        self.fac.nrm[u] = (self.fac.nrm[u] - e * e).max(0.0);
+                    }
+                    r += 1;
+                    continue;
                 }
                 let u0 = self.fac.h[t + j0 * rs];
                 let alpha = if u0 >= 0.0 { -tail } else { tail };

@@ -39,7 +39,8 @@ pub(super) fn axpy(y: &mut [f64], f: f64, x: &[f64]) {
 }
 
 /// Apply the reflector I − β v vᵀ (v on columns j0..n) from the right to rows t0..t1 of the
-/// column-major `h` (stride rs): w = R v, then R −= β w vᵀ, column by column.
+/// column-major `h` (stride rs): w = R v, then R −= β w vᵀ, column by column; an exchange
+/// reflector ([`exchange_beta`]) swaps columns j0 and j0 + q of those rows.
 #[allow(clippy::too_many_arguments)]
 pub(super) fn reflect_rows(
     h: &mut [f64],
@@ -53,6 +54,13 @@ pub(super) fn reflect_rows(
     w: &mut [f64],
 ) {
     if t1 <= t0 || beta == 0.0 {
+        return;
+    }
+    if let Some(q) = exchange_of(beta) {
+        let (a, b) = (j0 * rs, (j0 + q) * rs);
+        for t in t0..t1 {
+            h.swap(a + t, b + t);
+        }
         return;
     }
     let len = t1 - t0;
@@ -96,9 +104,28 @@ pub(super) fn apply_yt(rv: &[f64], rbeta: &[f64], count: usize, s: usize, n: usi
     }
 }
 
+/// β of a reflector that exchanges entries c and c + q (q ≥ 1) of the vectors it acts on: the
+/// reflector of a row that is a unit vector in the free columns (a joint's box row), a
+/// permutation, exact, applied in O(1) per vector. Stored as −q (a Householder β is ≥ 0).
+pub(super) fn exchange_beta(q: usize) -> f64 {
+    debug_assert!(q >= 1);
+    -(q as f64)
+}
+
+/// The offset q of an exchange reflector's β (see [`exchange_beta`]), None for a Householder one.
+#[inline]
+pub(super) fn exchange_of(beta: f64) -> Option<usize> {
+    (beta < 0.0).then(|| (-beta) as usize)
+}
+
+/// z ← (I − β v vᵀ) z, or the exchange of z₀ and z_q for an exchange β ([`exchange_beta`]).
 #[inline]
 pub(super) fn reflect_vec(v: &[f64], beta: f64, z: &mut [f64]) {
     if beta == 0.0 {
+        return;
+    }
+    if let Some(q) = exchange_of(beta) {
+        z.swap(0, q);
         return;
     }
     let f = beta * dot(v, z);

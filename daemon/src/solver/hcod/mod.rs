@@ -131,6 +131,7 @@ impl Hqp {
                 ortho: None,
                 ident_last: None,
                 identity_fast_path: true,
+                exchange: true,
                 rank: vec![0; nl],
                 coff: vec![0; nl + 1],
                 h: vec![0.0; nr * nv],
@@ -352,6 +353,13 @@ impl Hqp {
     #[doc(hidden)]
     pub fn set_identity_fast_path(&mut self, on: bool) {
         self.fac.identity_fast_path = on;
+    }
+
+    /// Give unit rows (a joint's box row) Householder reflectors like any other row instead of
+    /// exchanges of two columns (tests compare the two; they agree to rounding).
+    #[doc(hidden)]
+    pub fn set_exchange_reflectors(&mut self, on: bool) {
+        self.fac.exchange = on;
     }
 
     /// Decompositions built in the last solve (one per active-set change that needed one).

@@ -92,6 +92,9 @@ pub(super) struct Factorisation {
     pub(super) ident_last: Option<f64>,
     /// Whether an identity last level skips its factorisation (tests compare both ways).
     pub(super) identity_fast_path: bool,
+    /// Give a row that is a unit vector in the free columns an exchange reflector (see
+    /// `kernels::exchange_beta`) instead of a Householder one (tests compare the two).
+    pub(super) exchange: bool,
     /// Rank of each level's active rows: the pivots (columns of Y) it takes.
     pub(super) rank: Vec<usize>,
     /// First pivot column of each level: level k takes columns `coff[k]..coff[k] + rank[k]`.
