@@ -300,35 +300,57 @@ fn certify(p: &Prob, h: &Hqp, case: usize, what: &str, t: &mut Tally, rep: &mut 
     }
 }
 
+/// One case of [`every_optimal_solve_passes_an_independent_check_cold_and_warm`]: the problem
+/// solved cold, then warm from the solution of a perturbed copy, each certified. Returns
+/// whether the problem is large (n ≥ 32).
+fn independent_check_case(case: usize, t: &mut Tally, rep: &mut Report) -> bool {
+    let mut r = seeded(0x5EED_1001, case);
+    let p = problem(&mut r);
+    let mut h = solver_for(&p, Settings::exact());
+    load(&mut h, &p);
+    h.reset_active_set();
+    h.solve();
+    certify(&p, &h, case, "cold", t, rep);
+    // Warm: from the solution of a perturbed copy of the same shape.
+    let mut q = p.clone();
+    for l in &mut q.levels {
+        for i in 0..l.lo.len() {
+            let d = 0.2 * r.uniform(-1.0, 1.0);
+            l.lo[i] += d;
+            l.hi[i] += d;
+        }
+    }
+    load(&mut h, &q);
+    h.solve();
+    load(&mut h, &p);
+    h.solve();
+    certify(&p, &h, case, "warm", t, rep);
+    t.worst = t.worst.max(h.iterations() as f64);
+    p.n >= 32
+}
+
+/// Cases of the larger run (BENCHMARKS.md, "Property tests, larger run") that once failed the
+/// check, each run whatever `HIK_PROPTEST_FIRST` and `HIK_PROPTEST_CASES` say. 134997: warm, a
+/// met inequality of level 1 a rounding distance (5·10⁻¹¹ at |x| ≈ 8·10⁵) inside its bound was
+/// held as an equality, so level 2 could not move it off and ended 1.7·10⁻³ short.
+#[test]
+fn the_cases_that_once_failed_the_independent_check_pass_it() {
+    let mut t = Tally::default();
+    let mut rep = Report::default();
+    for case in [112903, 134997] {
+        independent_check_case(case, &mut t, &mut rep);
+    }
+    rep.finish(t.solves);
+    assert_eq!(t.optimal, t.solves, "every solve of these cases ends optimal");
+}
+
 #[test]
 fn every_optimal_solve_passes_an_independent_check_cold_and_warm() {
     let mut t = Tally::default();
     let mut rep = Report::default();
     let mut large = 0;
     for case in first_case()..first_case() + case_count() {
-        let mut r = seeded(0x5EED_1001, case);
-        let p = problem(&mut r);
-        large += usize::from(p.n >= 32);
-        let mut h = solver_for(&p, Settings::exact());
-        load(&mut h, &p);
-        h.reset_active_set();
-        h.solve();
-        certify(&p, &h, case, "cold", &mut t, &mut rep);
-        // Warm: from the solution of a perturbed copy of the same shape.
-        let mut q = p.clone();
-        for l in &mut q.levels {
-            for i in 0..l.lo.len() {
-                let d = 0.2 * r.uniform(-1.0, 1.0);
-                l.lo[i] += d;
-                l.hi[i] += d;
-            }
-        }
-        load(&mut h, &q);
-        h.solve();
-        load(&mut h, &p);
-        h.solve();
-        certify(&p, &h, case, "warm", &mut t, &mut rep);
-        t.worst = t.worst.max(h.iterations() as f64);
+        large += usize::from(independent_check_case(case, &mut t, &mut rep));
     }
     eprintln!(
         "{} solves ({large} problems with n ≥ 32): {} optimal and certified, {} not optimal, \

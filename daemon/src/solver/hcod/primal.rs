@@ -114,7 +114,7 @@ impl Hqp {
                     own2 += v * v;
                     own_norm = own_norm.max(self.prob.row_norm[j]);
                 }
-                let noise = 64.0 * f64::EPSILON * (self.prob.row_norm[j] * xn + e.abs());
+                let noise = self.rounding_of(j, e, xn);
                 gnoise += self.prob.row_norm[j] * noise;
                 worst = worst.max(v.abs() - self.tol_bound(j, e).max(noise));
             }
@@ -238,6 +238,11 @@ impl Hqp {
         scale
     }
 
+    /// What rounding alone puts into `a_j·x − e` at a point of norm `xn`.
+    pub(super) fn rounding_of(&self, j: usize, e: f64, xn: f64) -> f64 {
+        64.0 * f64::EPSILON * (self.prob.row_norm[j] * xn + e.abs())
+    }
+
     /// The most wrong-signed active inequality for objective k (not frozen by a higher
     /// objective), if beyond tolerance; under Bland's rule the one of lowest index.
     pub(super) fn most_wrong(&self, k: usize, scale: f64) -> Option<usize> {
@@ -287,8 +292,8 @@ impl Hqp {
     }
 
     /// Certify objective k: freeze the higher rows it needs (non-zero multiplier) and hold
-    /// level k's equality rows (damping rows included) and unmet inequality rows at the values
-    /// they reached.
+    /// level k's equality rows (damping rows included) and unmet inequality rows (beyond their
+    /// bound) at the values they reached.
     pub(super) fn freeze(&mut self, k: usize, scale: f64) {
         if k < self.prob.p {
             self.search.pressure[k] = self.search.last_pressure;
@@ -305,11 +310,25 @@ impl Hqp {
             }
         }
         if k < self.prob.p {
+            let n = self.prob.n;
+            let xn = dot(&self.work.x[..n], &self.work.x[..n]).sqrt();
             for t in self.fac.lstart[k]..self.fac.lstart[k + 1] {
                 let j = self.fac.arow[t];
                 let v = self.dot_row(j, &self.work.x);
                 let e = self.original_target(j);
-                if self.act.state[j] == RowState::Equality || (v - e).abs() > self.tol_bound(j, e) {
+                // Unmet: beyond its bound on the violated side, by more than the tolerance
+                // and the rounding of a_j·x (the test `multipliers` calls met). A met row a
+                // rounding distance inside or outside its bound stays an inequality for the
+                // objectives below: holding it at v would make it an equality they could not
+                // move off (cases 134997 and 112903 of the larger property run).
+                let tol = self.tol_bound(j, e).max(self.rounding_of(j, e, xn));
+                let unmet = match self.act.state[j] {
+                    RowState::Equality => true,
+                    RowState::Lower => v < e - tol,
+                    RowState::Upper => v > e + tol,
+                    RowState::Inactive => false,
+                };
+                if unmet {
                     self.act.frozen_by[j] = k as u16;
                     self.act.target[j] = v;
                 }
