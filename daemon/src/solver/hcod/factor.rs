@@ -182,17 +182,7 @@ impl Hqp {
                     // are one), exact and O(rows) instead of O(rows (n − j0)).
                     let alpha = self.fac.h[t + last * rs];
                     self.fac.rbeta[j0] = if last == j0 { 0.0 } else { exchange_beta(last - j0) };
-                    reflect_rows(
-                        &mut self.fac.h,
-                        rs,
-                        t + 1,
-                        tend,
-                        j0,
-                        n,
-                        &[],
-                        self.fac.rbeta[j0],
-                        &mut self.fac.wk,
-                    );
+                    exchange_columns(&mut self.fac.h, rs, t + 1, tend, j0, last);
                     self.fac.h[t + last * rs] = 0.0;
                     self.fac.h[t + j0 * rs] = alpha;
                     for u in t + 1..le {

@@ -57,10 +57,7 @@ pub(super) fn reflect_rows(
         return;
     }
     if let Some(q) = exchange_of(beta) {
-        let (a, b) = (j0 * rs, (j0 + q) * rs);
-        for t in t0..t1 {
-            h.swap(a + t, b + t);
-        }
+        exchange_columns(h, rs, t0, t1, j0, j0 + q);
         return;
     }
     let len = t1 - t0;
@@ -101,6 +98,14 @@ pub(super) fn apply_y(rv: &[f64], rbeta: &[f64], count: usize, s: usize, n: usiz
 pub(super) fn apply_yt(rv: &[f64], rbeta: &[f64], count: usize, s: usize, n: usize, z: &mut [f64]) {
     for c in 0..count {
         reflect_vec(&rv[c * s..c * s + n - c], rbeta[c], &mut z[c..n]);
+    }
+}
+
+/// Swap columns `a` and `b` of rows t0..t1 of the column-major `h` (stride rs): an exchange
+/// reflector applied from the right.
+pub(super) fn exchange_columns(h: &mut [f64], rs: usize, t0: usize, t1: usize, a: usize, b: usize) {
+    for t in t0..t1 {
+        h.swap(a * rs + t, b * rs + t);
     }
 }
 
