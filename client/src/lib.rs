@@ -41,7 +41,8 @@ type Ipc = ipc::Service;
 /// Why a client call failed.
 #[derive(Debug, thiserror::Error)]
 pub enum ClientError {
-    /// The service does not exist: no daemon serves this robot under this prefix.
+    /// The service does not exist, or exists without its daemon's server port (a daemon
+    /// starting up or gone): no daemon serves this robot under this prefix.
     #[error("no hikd serves \"{service}\" (is the daemon running, with this --name/--prefix?)")]
     NotRunning {
         /// The service name.
@@ -326,10 +327,38 @@ impl Connection {
                 }
                 e => ice("opening service", &s, e),
             })?;
+        // A daemon creates the service, then its server port: a request sent in between, or
+        // after the daemon went, reaches nobody and would only time out.
+        if !has_server(&factory) {
+            return Err(ClientError::NotRunning { service: s });
+        }
         let client =
             factory.client_builder().create().map_err(|e| ice("creating client", &s, e))?;
-        Ok(TaskClient { client, owner, service: s, timeout: DEFAULT_TIMEOUT, owner_node: None })
+        Ok(TaskClient {
+            client,
+            factory,
+            owner,
+            service: s,
+            timeout: DEFAULT_TIMEOUT,
+            owner_node: None,
+        })
     }
+}
+
+/// The tasks service as opened by a client.
+type RrFactory = iceoryx2::service::port_factory::request_response::PortFactory<
+    Ipc,
+    TaskRequest,
+    (),
+    TaskResponse,
+    (),
+>;
+
+/// Whether a server port is attached to the tasks service (the daemon adds it to the
+/// service's shared state as the last step of creating it).
+fn has_server(f: &RrFactory) -> bool {
+    use iceoryx2::service::port_factory::PortFactory as _;
+    f.dynamic_config().number_of_servers() > 0
 }
 
 /// Publishes joint states.
@@ -420,6 +449,8 @@ pub const DEFAULT_TIMEOUT: Duration = Duration::from_secs(2);
 /// Pushes, updates, pops and lists tasks.
 pub struct TaskClient {
     client: RrClient<Ipc, TaskRequest, (), TaskResponse, ()>,
+    /// The service, to see whether a server (the daemon) is attached before each request.
+    factory: RrFactory,
     owner: u64,
     service: String,
     timeout: Duration,
@@ -445,9 +476,13 @@ impl TaskClient {
     /// Send a raw request (its `owner` is used as given) and wait for the response.
     ///
     /// # Errors
-    /// [`ClientError::Timeout`] or [`ClientError::Iceoryx`]; an error code is a response,
-    /// not an error, here.
+    /// [`ClientError::NotRunning`] when no daemon's server is attached to the service (it is
+    /// gone or restarting), [`ClientError::Timeout`] or [`ClientError::Iceoryx`]; an error
+    /// code is a response, not an error, here.
     pub fn request(&self, req: &TaskRequest) -> Result<TaskResponse, ClientError> {
+        if !has_server(&self.factory) {
+            return Err(ClientError::NotRunning { service: self.service.clone() });
+        }
         let pending =
             self.client.send_copy(*req).map_err(|e| ice("sending request", &self.service, e))?;
         let end = Instant::now() + self.timeout;

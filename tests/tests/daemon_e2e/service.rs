@@ -22,13 +22,14 @@ fn one_daemon_per_robot_and_a_killed_one_is_cleaned_up() {
     let mut second = Daemon::start_other(&prefix);
     // For a moment after the start the killed daemon's services may still be there (the new
     // one removes them as it starts): a client that opened those gets no answer, and connects
-    // again until the new daemon answers.
+    // again until the new daemon answers (or is told that no server is attached yet).
     let end = Instant::now() + Duration::from_secs(60);
     let count = loop {
         let (_c, tasks, _s) = second.connect();
         match tasks.list() {
             Ok(l) => break l.count,
-            Err(ClientError::Timeout { .. }) if Instant::now() < end => {}
+            Err(ClientError::Timeout { .. } | ClientError::NotRunning { .. })
+                if Instant::now() < end => {}
             Err(e) => panic!("the restarted daemon's task list: {e}"),
         }
     };
