@@ -29,15 +29,16 @@ fn seed() -> u64 {
 }
 
 /// Open (issue 14), each printed with its scenario: on the lagged drive (the simulators'
-/// default) the damped higher hand's command differs with and without the lower hand in three
-/// runs (1.3e-2, 1.6e-2 and 1.7e-3 m/s; which runs changes with any change of the
-/// trajectories: on the ideal drive they were 148, 153 and 166, before the position limits
-/// allowed for the drive's lag 58 and 190). The shadow controller gets the main one's previous
-/// command and damping memory, and solving both cold (active set reset every step) makes them
-/// agree to 2e-15 m/s: the warm-started solve of a damped level ends, in these steps, at an
-/// active set other than the cold solve's (|Δx| up to 0.3 rad/s, both "optimal").
-const KNOWN_OPEN: [(usize, &str); 3] =
-    [(69, "depends on the lower"), (190, "depends on the lower"), (225, "depends on the lower")];
+/// default) the damped higher hand's command differs with and without the lower hand in two
+/// runs (1.3e-2 and 1.6e-2 m/s; which runs changes with any change of the trajectories: on the
+/// ideal drive they were 148, 153 and 166, before the position limits allowed for the drive's
+/// lag 58 and 190, and 225 was a third until the certification rule of d857f76). The shadow
+/// controller gets the main one's previous command and damping memory, and solving both cold
+/// (active set reset every step) makes them agree to 2e-15 m/s: the warm-started solve of a
+/// damped level ends, in these steps, at an active set other than the cold solve's (|Δx| up to
+/// 0.3 rad/s, both "optimal").
+const KNOWN_OPEN: [(usize, &str); 2] =
+    [(69, "depends on the lower"), (190, "depends on the lower")];
 
 /// Duration of a run \[s\].
 const DURATION: f64 = 1.6;

@@ -280,7 +280,10 @@ class Connection:
 
     def request(self, req, timeout=None):
         """Send a task request; the response (any code). Waits up to ``timeout`` seconds
-        (default: the connection's)."""
+        (default: the connection's). ``TimeoutError`` when no answer came: the daemon is gone,
+        or it is starting and has created its tasks service but not yet attached its server
+        (a request sent in between reaches nobody; the Rust client sees the server count and
+        says "not running", iceoryx2's Python binding 0.9.3 does not expose it), so retry."""
         pending = self._tasks().send_copy(req)
         end = time.monotonic() + (self.timeout if timeout is None else timeout)
         while time.monotonic() < end:
