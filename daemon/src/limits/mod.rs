@@ -112,6 +112,19 @@ pub fn braking_velocity_after(room: f64, accel: f64, dt: f64, wait: f64) -> f64 
     steps_for(room / (step * dt), wait) * step
 }
 
+/// Whether a joint at velocity `v` ≥ 0 stops within `room` with a margin, so that
+/// [`braking_velocity_after`]`(room, accel, dt, wait)` ≥ v without computing it: with
+/// x = v/(aΔt) = m + f, the travel h·(m(m+1)/2 + wait·m + (m + 1 + wait)·f) is at most
+/// h·((x + 1)²/2 + wait·(x + 1)) (since m(m+1)/2 + (m+1)f ≤ (x+1)²/2 and wait·x ≤ wait·(x + 1)),
+/// and that bound exceeds the travel by at least h/2, far beyond the rounding of the exact
+/// inverse. False for any non-finite or NaN input (the caller then computes the bound).
+fn room_suffices(room: f64, v: f64, accel: f64, dt: f64, wait: f64) -> bool {
+    let step = accel * dt;
+    let x1 = v / step + 1.0;
+    let bound = step * dt * (0.5 * x1 * x1 + wait * x1);
+    bound.is_finite() && bound <= room
+}
+
 /// The x = m + f (m an integer ≥ 0, f ∈ [0, 1)) with m(m+1)/2 + n·m + (m + 1 + n)·f = `y`,
 /// for y ≥ 0 and n ≥ 0: the inverse of a triangular sum of steps (see the module docs).
 pub(super) fn steps_for(y: f64, n: f64) -> f64 {
@@ -174,6 +187,37 @@ pub fn pair_acceleration(
         }
     }
     if norm2 > 0.0 { (norm2 * ratio, wait) } else { (0.0, 0.0) }
+}
+
+/// Whether the rate `row · q̇` of [`pair_acceleration`], approaching at `v` ≥ 0, surely stops
+/// within `room`: `braking_velocity_after(room, a_pair, dt, wait) ≥ v` for the pair's
+/// (a_pair, wait), checked without a division per column from the lower bound
+/// a_pair = ‖r‖² min_c a_c/|r_c| ≥ ‖r‖² (min_c a_c)/max_c |r_c| (the travel only grows as the
+/// deceleration falls) and the travel bound of `room_suffices`. False where it cannot tell (a zero row,
+/// non-finite input): the caller then computes the bound.
+pub fn pair_stops_within(
+    row: &[f64],
+    limits: &[hik_config::resolved::JointLimits],
+    dt: f64,
+    room: f64,
+    v: f64,
+) -> bool {
+    let (mut norm2, mut rmax, mut amin, mut wait) = (0.0f64, 0.0f64, f64::INFINITY, 0.0f64);
+    for (r, l) in row.iter().zip(limits) {
+        if *r != 0.0 {
+            norm2 += r * r;
+            rmax = rmax.max(r.abs());
+            let a = if l.jerk.is_finite() {
+                effective_step(l.acceleration, l.jerk, dt) / dt
+            } else {
+                l.acceleration
+            };
+            amin = amin.min(a);
+            wait = wait.max(ramp_periods(a, l.jerk, dt));
+        }
+    }
+    let a_lb = norm2 * amin / rmax;
+    a_lb > 0.0 && a_lb.is_finite() && room_suffices(room, v, a_lb, dt, wait)
 }
 
 /// How a joint's box was made.
@@ -249,11 +293,18 @@ pub fn joint_box_lagged(
     // state with μ to spare for the rounding of positions and rooms; the generous bound only
     // decides whether the state is viable at all, so that rounding never empties the box.
     let mu = 1e-11 * (1.0 + q.abs() + lower.abs().min(upper.abs()));
-    let plo = -braking_velocity_after(q - lower - mu, accel, dt, wait);
-    let phi = braking_velocity_after(upper - q - mu, accel, dt, wait);
+    // A side whose velocity bound points away from its limit (or stops well within its room,
+    // `room_suffices`) cannot be cut by it: its braking bounds are not computed (+∞, which
+    // gives the box the exact bounds would).
+    let (rlo, rhi) = (q - lower - mu, upper - q - mu);
+    let need_lo = !(lo >= 0.0) && !room_suffices(rlo, -lo, accel, dt, wait);
+    let need_hi = !(hi <= 0.0) && !room_suffices(rhi, hi, accel, dt, wait);
+    let inf = f64::INFINITY;
+    let plo = if need_lo { -braking_velocity_after(rlo, accel, dt, wait) } else { -inf };
+    let phi = if need_hi { braking_velocity_after(rhi, accel, dt, wait) } else { inf };
     let position_binds = phi < hi || plo > lo;
-    let plo_g = -braking_velocity_after(q - lower, accel, dt, wait);
-    let phi_g = braking_velocity_after(upper - q, accel, dt, wait);
+    let plo_g = if need_lo { -braking_velocity_after(q - lower, accel, dt, wait) } else { -inf };
+    let phi_g = if need_hi { braking_velocity_after(upper - q, accel, dt, wait) } else { inf };
     if lo > phi_g || hi < plo_g {
         // Not viable: the hardest allowed brake towards the viable side.
         let v = if lo > phi_g { lo } else { hi };

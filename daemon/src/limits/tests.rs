@@ -43,6 +43,100 @@ fn the_braking_velocity_is_the_largest_that_stops_in_the_room() {
     assert_eq!(braking_velocity(-1.0, 10.0, 1e-3), 0.0);
 }
 
+/// `joint_box_lagged` as it was before it skipped the braking bounds of sides that cannot
+/// bind: every bound computed.
+#[allow(clippy::too_many_arguments)]
+fn joint_box_every_bound(
+    q: f64,
+    prev: f64,
+    lower: f64,
+    upper: f64,
+    vmax: f64,
+    accel: f64,
+    dt: f64,
+    wait: f64,
+) -> JointBox {
+    let step = accel * dt;
+    let mut status = BoxStatus::Ok;
+    let (mut lo, mut hi) = ((prev - step).max(-vmax), (prev + step).min(vmax));
+    if lo > hi {
+        let v = prev.clamp(-vmax, vmax);
+        (lo, hi) = (v, v);
+        status = BoxStatus::AccelerationGaveWay;
+    }
+    let mu = 1e-11 * (1.0 + q.abs() + lower.abs().min(upper.abs()));
+    let plo = -braking_velocity_after(q - lower - mu, accel, dt, wait);
+    let phi = braking_velocity_after(upper - q - mu, accel, dt, wait);
+    let position_binds = phi < hi || plo > lo;
+    let plo_g = -braking_velocity_after(q - lower, accel, dt, wait);
+    let phi_g = braking_velocity_after(upper - q, accel, dt, wait);
+    if lo > phi_g || hi < plo_g {
+        let v = if lo > phi_g { lo } else { hi };
+        (lo, hi) = (v, v);
+        if status == BoxStatus::Ok {
+            status = BoxStatus::PositionGaveWay;
+        }
+    } else {
+        let l = lo.max(plo).min(hi);
+        (lo, hi) = (l, hi.min(phi).max(l));
+    }
+    JointBox { lo, hi, position_binds, status }
+}
+
+/// The box is the one with every braking bound computed, bit for bit, from any state: near
+/// and far from the limits, past them, beyond the velocity limit, with and without a wait,
+/// and with non-finite inputs.
+#[test]
+fn skipping_the_bounds_that_cannot_bind_changes_no_box() {
+    let mut rng = SplitMix64::new(0x5EED_B0C5);
+    let mut uniform = move || rng.uniform(0.0, 1.0);
+    let (mut skipped, mut cases) = (0usize, 0usize);
+    for i in 0..200_000 {
+        let dt = 1.0 / [100.0, 250.0, 500.0, 1000.0, 4000.0][(uniform() * 5.0) as usize % 5];
+        let lower = -3.0 * uniform();
+        let upper = lower + 1e-3 + 3.0 * uniform().powi(2);
+        let vmax = 0.05 + 3.0 * uniform();
+        let accel = 0.2 + 50.0 * uniform().powi(2);
+        let wait = match i % 3 {
+            0 => 0.0,
+            1 => (10.0 * uniform()).floor(),
+            _ => 10.0 * uniform(),
+        };
+        // Positions within, at and a little past the limits; commands up to beyond v_max.
+        let span = upper - lower;
+        let q = match i % 5 {
+            0 => lower + 1e-6 * span * uniform(),
+            1 => upper - 1e-6 * span * uniform(),
+            2 => lower - 0.05 * span * uniform(),
+            _ => lower + span * (-0.02 + 1.04 * uniform()),
+        };
+        let prev = vmax * (-1.2 + 2.4 * uniform());
+        let a = joint_box_lagged(q, prev, lower, upper, vmax, accel, dt, wait);
+        let b = joint_box_every_bound(q, prev, lower, upper, vmax, accel, dt, wait);
+        assert_eq!(
+            (a.lo.to_bits(), a.hi.to_bits(), a.position_binds, a.status),
+            (b.lo.to_bits(), b.hi.to_bits(), b.position_binds, b.status),
+            "q {q} prev {prev} in [{lower}, {upper}] vmax {vmax} a {accel} dt {dt} wait {wait}"
+        );
+        let (lo, hi) = ((prev - accel * dt).max(-vmax), (prev + accel * dt).min(vmax));
+        skipped +=
+            usize::from(lo >= 0.0 || room_suffices(q - lower, -lo, accel, dt, wait) || hi <= 0.0);
+        cases += 1;
+    }
+    // The shortcut is taken on most sides (it is what saves the time).
+    assert!(skipped > cases / 2, "{skipped} of {cases}");
+    for (q, prev) in [(f64::NAN, 0.0), (0.0, f64::NAN), (f64::INFINITY, 0.5), (0.0, f64::INFINITY)]
+    {
+        let a = joint_box_lagged(q, prev, -1.0, 1.0, 2.0, 10.0, 1e-3, 5.0);
+        let b = joint_box_every_bound(q, prev, -1.0, 1.0, 2.0, 10.0, 1e-3, 5.0);
+        assert_eq!(
+            (a.lo.to_bits(), a.hi.to_bits(), a.position_binds, a.status),
+            (b.lo.to_bits(), b.hi.to_bits(), b.position_binds, b.status),
+            "q {q} prev {prev}"
+        );
+    }
+}
+
 /// Along its own commands (any velocity in the box, the robot following it), the box is
 /// never empty, the position stays within the limits, and every step is within the
 /// velocity and acceleration limits.
@@ -285,4 +379,50 @@ fn a_jerk_limited_stop_stays_in_the_box() {
         }
         assert!(q <= upper + 1e-12 && q >= lower - 1e-12);
     }
+}
+
+/// Where `pair_stops_within` says a pair stops within its room from v, the braking bound
+/// computed in full allows at least v (so skipping it changes no row), and it says so for
+/// most pairs far from their safety distance.
+#[test]
+fn a_pair_that_surely_stops_is_one_whose_braking_bound_allows_it() {
+    use hik_config::resolved::JointLimits;
+    let mut rng = SplitMix64::new(0x00B4_A4E5);
+    let mut uniform = move || rng.uniform(0.0, 1.0);
+    let (mut said, mut far, mut far_said) = (0usize, 0usize, 0usize);
+    for i in 0..100_000 {
+        let n = 1 + (uniform() * 12.0) as usize;
+        let dt = 1.0 / [100.0, 250.0, 1000.0, 4000.0][(uniform() * 4.0) as usize % 4];
+        let limits: Vec<JointLimits> = (0..n)
+            .map(|_| JointLimits {
+                lower: -3.0,
+                upper: 3.0,
+                velocity: 2.0,
+                acceleration: 0.5 + 40.0 * uniform(),
+                jerk: if i % 2 == 0 { f64::INFINITY } else { 500.0 + 10_000.0 * uniform() },
+            })
+            .collect();
+        let row: Vec<f64> =
+            (0..n).map(|_| if uniform() < 0.2 { 0.0 } else { 0.8 * (uniform() - 0.5) }).collect();
+        let room = 0.5 * uniform().powi(2);
+        let v = 2.0 * uniform().powi(2);
+        let (a_pair, wait) = pair_acceleration(&row, &limits, dt);
+        let sure = pair_stops_within(&row, &limits, dt, room, v);
+        if sure {
+            said += 1;
+            assert!(a_pair > 0.0 && a_pair.is_finite());
+            let b = braking_velocity_after(room, a_pair, dt, wait);
+            assert!(b >= v, "b {b} < v {v}: row {row:?} room {room} dt {dt}");
+        }
+        if a_pair > 0.0 && braking_velocity_after(room, a_pair, dt, wait) > 4.0 * v + 0.1 {
+            far += 1;
+            far_said += usize::from(sure);
+        }
+    }
+    assert!(said > 0 && far_said > far / 2, "{said} said, {far_said} of {far} far ones");
+    let l = [JointLimits::with_conservative_rates(-1.0, 1.0, 2.0)];
+    assert!(!pair_stops_within(&[0.0], &l, 1e-3, 1.0, 0.1), "a zero row");
+    assert!(!pair_stops_within(&[1.0], &l, 1e-3, f64::NAN, 0.1));
+    assert!(!pair_stops_within(&[1.0], &l, 1e-3, 1.0, f64::NAN));
+    assert!(!pair_stops_within(&[f64::NAN], &l, 1e-3, 1.0, 0.1));
 }

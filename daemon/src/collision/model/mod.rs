@@ -271,6 +271,24 @@ impl CollisionModel {
             .then(|| -crate::limits::braking_velocity_after(margin, a_pair, dt, wait))
     }
 
+    /// Whether the braking bound of `row` at `margin` surely allows an approach of `need`
+    /// \[m/s\] ([`crate::limits::pair_stops_within`]), so that it cannot be the tighter bound
+    /// of a row whose damper already asks for that; false where it cannot tell, or no period
+    /// is set.
+    pub fn braking_allows(&self, kin: &Kinematics, row: &[f64], margin: f64, need: f64) -> bool {
+        if self.braking_period == 0.0 {
+            return false;
+        }
+        let base = kin.nv() - kin.limits().len();
+        crate::limits::pair_stops_within(
+            &row[base..],
+            kin.limits(),
+            self.braking_period,
+            margin,
+            need,
+        )
+    }
+
     /// The bodies.
     pub fn bodies(&self) -> &[Body] {
         &self.bodies

@@ -60,6 +60,12 @@ impl CollisionModel {
         // nearer (feed < 0), within what the body can still brake before d_s. A receding
         // obstacle (feed > 0) does not count: it may stop at once, and a body that followed it
         // faster than it can brake would go through d_s.
+        // The braking bound is the tighter one only if it allows less than `need`; where it
+        // surely allows that much (most rows, far from d_s) it is not computed.
+        let need = -st.feed.min(0.0) - lower;
+        if need <= 0.0 || self.braking_allows(kin, row, seen - safety, need) {
+            return lower;
+        }
         match self.braking_bound(kin, row, seen - safety) {
             Some(b) => lower.max(b - st.feed.min(0.0)),
             None => lower,
