@@ -162,6 +162,17 @@ pub fn ramp_periods(accel: f64, jerk: f64, dt: f64) -> f64 {
     }
 }
 
+/// One joint column's part in a pair's braking: the acceleration its box uses at the period
+/// `dt` ([`effective_step`]) and its acceleration ramp in whole periods ([`ramp_periods`]).
+fn column_braking(l: &hik_config::resolved::JointLimits, dt: f64) -> (f64, f64) {
+    let a = if l.jerk.is_finite() {
+        effective_step(l.acceleration, l.jerk, dt) / dt
+    } else {
+        l.acceleration
+    };
+    (a, ramp_periods(a, l.jerk, dt))
+}
+
 /// The guaranteed acceleration of a rate `r · q̇` (`row` over the joint columns, one entry
 /// per limit) within one period of every joint's acceleration box: ‖r‖² min_c a_c/|r_c| over
 /// the columns with r_c ≠ 0 — what the step Δq̇ = α r with α = min_c a_cΔt/|r_c| gives, divided
@@ -177,13 +188,9 @@ pub fn pair_acceleration(
     for (r, l) in row.iter().zip(limits) {
         if *r != 0.0 {
             norm2 += r * r;
-            let a = if l.jerk.is_finite() {
-                effective_step(l.acceleration, l.jerk, dt) / dt
-            } else {
-                l.acceleration
-            };
+            let (a, w) = column_braking(l, dt);
             ratio = ratio.min(a / r.abs());
-            wait = wait.max(ramp_periods(a, l.jerk, dt));
+            wait = wait.max(w);
         }
     }
     if norm2 > 0.0 { (norm2 * ratio, wait) } else { (0.0, 0.0) }
@@ -193,8 +200,8 @@ pub fn pair_acceleration(
 /// within `room`: `braking_velocity_after(room, a_pair, dt, wait) ≥ v` for the pair's
 /// (a_pair, wait), checked without a division per column from the lower bound
 /// a_pair = ‖r‖² min_c a_c/|r_c| ≥ ‖r‖² (min_c a_c)/max_c |r_c| (the travel only grows as the
-/// deceleration falls) and the travel bound of `room_suffices`. False where it cannot tell (a zero row,
-/// non-finite input): the caller then computes the bound.
+/// deceleration falls) and the travel bound of `room_suffices`. False where it cannot tell
+/// (a zero row, non-finite input): the caller then computes the bound.
 pub fn pair_stops_within(
     row: &[f64],
     limits: &[hik_config::resolved::JointLimits],
@@ -207,13 +214,9 @@ pub fn pair_stops_within(
         if *r != 0.0 {
             norm2 += r * r;
             rmax = rmax.max(r.abs());
-            let a = if l.jerk.is_finite() {
-                effective_step(l.acceleration, l.jerk, dt) / dt
-            } else {
-                l.acceleration
-            };
+            let (a, w) = column_braking(l, dt);
             amin = amin.min(a);
-            wait = wait.max(ramp_periods(a, l.jerk, dt));
+            wait = wait.max(w);
         }
     }
     let a_lb = norm2 * amin / rmax;

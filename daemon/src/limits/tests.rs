@@ -43,6 +43,16 @@ fn the_braking_velocity_is_the_largest_that_stops_in_the_room() {
     assert_eq!(braking_velocity(-1.0, 10.0, 1e-3), 0.0);
 }
 
+/// A period and a joint's position, velocity and acceleration limits, drawn from `uniform`.
+fn random_joint(uniform: &mut impl FnMut() -> f64) -> (f64, f64, f64, f64, f64) {
+    let dt = 1.0 / [100.0, 250.0, 500.0, 1000.0, 4000.0][(uniform() * 5.0) as usize % 5];
+    let lower = -3.0 * uniform();
+    let upper = lower + 1e-3 + 3.0 * uniform().powi(2);
+    let vmax = 0.05 + 3.0 * uniform();
+    let accel = 0.2 + 50.0 * uniform().powi(2);
+    (dt, lower, upper, vmax, accel)
+}
+
 /// `joint_box_lagged` as it was before it skipped the braking bounds of sides that cannot
 /// bind: every bound computed.
 #[allow(clippy::too_many_arguments)]
@@ -92,11 +102,7 @@ fn skipping_the_bounds_that_cannot_bind_changes_no_box() {
     let mut uniform = move || rng.uniform(0.0, 1.0);
     let (mut skipped, mut cases) = (0usize, 0usize);
     for i in 0..200_000 {
-        let dt = 1.0 / [100.0, 250.0, 500.0, 1000.0, 4000.0][(uniform() * 5.0) as usize % 5];
-        let lower = -3.0 * uniform();
-        let upper = lower + 1e-3 + 3.0 * uniform().powi(2);
-        let vmax = 0.05 + 3.0 * uniform();
-        let accel = 0.2 + 50.0 * uniform().powi(2);
+        let (dt, lower, upper, vmax, accel) = random_joint(&mut uniform);
         let wait = match i % 3 {
             0 => 0.0,
             1 => (10.0 * uniform()).floor(),
@@ -146,11 +152,7 @@ fn the_box_is_never_empty_along_its_own_commands() {
     let mut uniform = move || rng.uniform(0.0, 1.0);
     let mut steps = 0usize;
     for _ in 0..2_000 {
-        let dt = 1.0 / [100.0, 250.0, 500.0, 1000.0, 4000.0][(uniform() * 5.0) as usize % 5];
-        let lower = -3.0 * uniform();
-        let upper = lower + 1e-3 + 3.0 * uniform().powi(2);
-        let vmax = 0.05 + 3.0 * uniform();
-        let accel = 0.2 + 50.0 * uniform().powi(2);
+        let (dt, lower, upper, vmax, accel) = random_joint(&mut uniform);
         let wait = if uniform() < 0.5 { 0.0 } else { 10.0 * uniform() };
         let mut q = lower + (upper - lower) * uniform();
         let mut prev = 0.0;
